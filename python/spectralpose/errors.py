@@ -1,0 +1,47 @@
+"""Typed errors and warnings of spectralpose.
+
+Every message follows ``"<argument>: <what is wrong> (<observed>); <how to fix>"``.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "ConvergenceError",
+    "InvalidMeshError",
+    "MeshFileError",
+    "MeshQualityWarning",
+    "SpectralPoseError",
+    "SpectralPoseWarning",
+    "SpectrumWarning",
+]
+
+
+class SpectralPoseError(Exception):
+    """Base class of every error raised by spectralpose."""
+
+
+class InvalidMeshError(SpectralPoseError, ValueError):
+    """The arrays or file given do not describe a mesh the pipeline can use."""
+
+
+class MeshFileError(InvalidMeshError):
+    """A mesh file cannot be read: unreadable, truncated, or not in the format its name says.
+
+    The message names the file and the line (text formats) or byte offset (binary formats).
+    """
+
+
+class ConvergenceError(SpectralPoseError, RuntimeError):
+    """An iterative solver did not converge in its iteration budget."""
+
+
+class SpectralPoseWarning(UserWarning):
+    """Base class of every warning issued by spectralpose."""
+
+
+class MeshQualityWarning(SpectralPoseWarning):
+    """A recoverable mesh problem (several components, unreferenced vertices, ...)."""
+
+
+class SpectrumWarning(SpectralPoseWarning):
+    """A spectrum was computed but is unusual (several zero eigenvalues, ...)."""
