@@ -1,0 +1,564 @@
+"""Laplace–Beltrami spectrum of a triangle mesh (paper Section 3).
+
+Conventions (stated once, used everywhere in spectralpose):
+
+* stiffness ``L = -igl.cotmatrix(V, F)``: symmetric positive semi-definite, ``L @ 1 = 0``;
+* mass ``M = diag(m)``: libigl's lumped mixed-Voronoi mass (Meyer et al. 2003), ``m.sum()`` is
+  the surface area;
+* the generalized eigenproblem ``L φ = λ M φ`` (Eq. 5), eigenvalues ascending, ``λ_0 ≈ 0``;
+* eigenvectors are M-orthonormal, ``Φᵀ M Φ = I`` (Eq. 9), with a canonical sign: the entry of
+  largest magnitude is positive (ties: the lowest vertex index);
+* vertex order is that of the input mesh.
+
+The solver is a block Krylov–Schur (thick-restart block Lanczos) iteration on the shift-inverted
+operator ``M^½ (L − σM)⁻¹ M^½`` with one sparse Cholesky factorization (cholespy/CHOLMOD, SuperLU
+as a fallback) and BLAS-3 orthogonalization. ARPACK (``method="arpack"``) is kept as the reference.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from scipy.sparse.csgraph import connected_components
+
+from . import _igl
+from .errors import ConvergenceError, InvalidMeshError, SpectrumWarning
+from .mesh import Mesh
+
+__all__ = ["LaplaceOperator", "Spectrum", "laplace_spectrum"]
+
+log = logging.getLogger(__name__)
+
+Backend = Literal["auto", "cholespy", "superlu"]
+Method = Literal["krylov-schur", "arpack"]
+
+#: Relative residual ``‖Tφ − θφ‖ / θ`` at which a Ritz pair counts as converged: eigenvalues
+#: then carry a relative error ~ tol² · k (far below 1e-12) and eigenvectors ~ tol · k.
+DEFAULT_TOL = 1e-9
+
+#: Eigenvalues below this multiple of ``4π / area`` (≈ λ_1 of a sphere of that area, the
+#: smallest non-zero eigenvalue one expects for a connected surface) count as zero.
+ZERO_EIGENVALUE_RTOL = 1e-6
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a = np.ascontiguousarray(a)
+    a.setflags(write=False)
+    return a
+
+
+def canonical_signs(vectors: np.ndarray) -> np.ndarray:
+    """Signs (±1 per column) that make each column's largest-magnitude entry positive.
+
+    Ties are broken by the lowest row index (``argmax`` returns the first maximum).
+    """
+    idx = np.argmax(np.abs(vectors), axis=0)
+    s = np.sign(vectors[idx, np.arange(vectors.shape[1])])
+    s[s == 0] = 1.0
+    return s
+
+
+@dataclass(frozen=True, eq=False)
+class Spectrum:
+    """The first k eigenpairs of ``L φ = λ M φ``.
+
+    Attributes
+    ----------
+    eigenvalues : (k,) float64 ndarray
+        Ascending; ``eigenvalues[0] ≈ 0``.
+    eigenvectors : (n, k) float64 ndarray
+        M-orthonormal columns (``Φᵀ M Φ = I``) with canonical signs.
+    mass : (n,) float64 ndarray
+        Lumped Voronoi mass (diagonal of M).
+    area : float
+        Surface area (``mass.sum()``).
+    n_zero : int
+        Number of eigenvalues counted as zero (one per connected component).
+    info : dict
+        Solver record: method, backend, shift, iterations, solves, timings.
+    """
+
+    eigenvalues: np.ndarray
+    eigenvectors: np.ndarray
+    mass: np.ndarray
+    area: float
+    n_zero: int = 1
+    info: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def k(self) -> int:
+        return int(self.eigenvalues.shape[0])
+
+    @property
+    def n_vertices(self) -> int:
+        return int(self.eigenvectors.shape[0])
+
+    def save(self, path: str | Path) -> Path:
+        """Write to ``.npz`` (arrays) with the solver record as JSON inside; no pickle."""
+        path = Path(path)
+        if path.suffix != ".npz":
+            path = path.with_suffix(".npz")
+        tmp = path.with_name(path.name + ".tmp.npz")
+        np.savez(
+            tmp,
+            eigenvalues=self.eigenvalues,
+            eigenvectors=self.eigenvectors,
+            mass=self.mass,
+            area=np.float64(self.area),
+            n_zero=np.int64(self.n_zero),
+            info=np.array(json.dumps(self.info, sort_keys=True)),
+        )
+        tmp.replace(path)
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> Spectrum:
+        with np.load(Path(path), allow_pickle=False) as d:
+            return cls(
+                _readonly(d["eigenvalues"]),
+                _readonly(d["eigenvectors"]),
+                _readonly(d["mass"]),
+                float(d["area"]),
+                int(d["n_zero"]),
+                json.loads(str(d["info"])),
+            )
+
+
+class _Factorization:
+    """Sparse symmetric positive-definite factorization with a multi-right-hand-side solve."""
+
+    def __init__(self, a: sp.csr_matrix, backend: Backend) -> None:
+        self.backend = backend
+        if backend in ("auto", "cholespy"):
+            try:
+                from cholespy import CholeskySolverD, MatrixType
+            except ImportError:
+                if backend == "cholespy":
+                    raise
+                backend = "superlu"
+            else:
+                # cholespy modifies CSC input in place: hand it its own CSR copy, int32 indices
+                self._chol = CholeskySolverD(
+                    a.shape[0],
+                    a.indptr.astype(np.int32),
+                    a.indices.astype(np.int32),
+                    a.data.astype(np.float64),
+                    MatrixType.CSR,
+                )
+                self.backend = "cholespy"
+                return
+        lu = spla.splu(
+            a.tocsc(),
+            permc_spec="MMD_AT_PLUS_A",
+            diag_pivot_thresh=0.0,
+            options={"SymmetricMode": True},
+        )
+        self._lu = lu
+        self.backend = "superlu"
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        b = np.ascontiguousarray(b, dtype=np.float64)
+        if self.backend == "cholespy":
+            x = np.empty_like(b)
+            self._chol.solve(b, x)
+            return x
+        return self._lu.solve(b)
+
+
+class LaplaceOperator:
+    """Cotangent stiffness, Voronoi mass and a shift-inverted factorization of one mesh.
+
+    Build it once and call :meth:`spectrum` for several ``k`` (the factorization is reused).
+
+    Parameters
+    ----------
+    mesh : Mesh
+    backend : {"auto", "cholespy", "superlu"}
+        Sparse factorization; "auto" takes cholespy (CHOLMOD) and falls back to SuperLU.
+
+    Attributes
+    ----------
+    stiffness : (n, n) scipy.sparse.csr_matrix, float64
+        ``L = -cotmatrix``, symmetric PSD.
+    mass : (n,) float64 ndarray
+        Diagonal of the lumped Voronoi mass matrix.
+    area : float
+    sigma : float
+        Shift of the factorized matrix ``L − σM`` (σ < 0 keeps it positive definite).
+    """
+
+    def __init__(self, mesh: Mesh, *, backend: Backend = "auto") -> None:
+        if not isinstance(mesh, Mesh):
+            raise TypeError(
+                f"mesh: expected a spectralpose.Mesh (got {type(mesh).__name__}); "
+                "build one with Mesh.from_arrays(vertices, faces) or load_mesh(path)"
+            )
+        topo = mesh.report.topology
+        if topo is not None and topo.n_unreferenced_vertices:
+            raise InvalidMeshError(
+                f"mesh: {topo.n_unreferenced_vertices} vertices belong to no face and have zero "
+                "mass, so L φ = λ M φ is singular; use mesh.largest_component().mesh"
+            )
+        self.mesh = mesh
+        self.n_components = 1 if topo is None else topo.n_components
+        t0 = time.perf_counter()
+        self.stiffness = _igl.cotangent_stiffness(mesh.vertices, mesh.faces)
+        self.mass = _igl.voronoi_mass(mesh.vertices, mesh.faces)
+        if not np.all(self.mass > 0):
+            raise InvalidMeshError(
+                f"mesh: {int(np.count_nonzero(self.mass <= 0))} vertices have non-positive "
+                "Voronoi area; remove degenerate triangles"
+            )
+        self.area = float(self.mass.sum())
+        self.sigma = -0.01 * 4.0 * np.pi / self.area
+        self._backend: Backend = backend
+        self._factor: _Factorization | None = None
+        self.timings = {"assemble": time.perf_counter() - t0}
+
+    @property
+    def n_vertices(self) -> int:
+        return int(self.mass.shape[0])
+
+    @property
+    def shifted(self) -> sp.csr_matrix:
+        """``L − σM`` as CSR float64."""
+        return (self.stiffness - self.sigma * sp.diags(self.mass)).tocsr()
+
+    def _kernel_basis(self, sqrt_m: np.ndarray) -> np.ndarray:
+        """Orthonormal basis (n, c) of the kernel of ``M^-½ L M^-½``: ``M^½ 1_c / √area_c``."""
+        n_comp, label = connected_components(self.stiffness, directed=False)
+        z = np.zeros((self.n_vertices, n_comp))
+        z[np.arange(self.n_vertices), label] = sqrt_m
+        z /= np.linalg.norm(z, axis=0)
+        return z
+
+    def _factorization(self) -> _Factorization:
+        if self._factor is None:
+            t0 = time.perf_counter()
+            self._factor = _Factorization(self.shifted, self._backend)
+            self.timings["factorize"] = time.perf_counter() - t0
+        return self._factor
+
+    def spectrum(
+        self,
+        k: int,
+        *,
+        method: Method = "krylov-schur",
+        tol: float = DEFAULT_TOL,
+        block_size: int | None = None,
+        max_restarts: int = 200,
+    ) -> Spectrum:
+        """The k smallest eigenpairs of ``L φ = λ M φ``; see :func:`laplace_spectrum`."""
+        n = self.n_vertices
+        k = _check_k(k, n)
+        if not (0 < tol < 1e-2):
+            raise ValueError(f"tol: must lie in (0, 1e-2) (got {tol}); the default is {DEFAULT_TOL}")
+        fac = self._factorization()
+        t0 = time.perf_counter()
+        sqrt_m = np.sqrt(self.mass)
+        inv_sqrt_m = 1.0 / sqrt_m
+
+        def apply_t(y: np.ndarray) -> np.ndarray:  # T = M^½ (L − σM)⁻¹ M^½
+            return sqrt_m[:, None] * fac.solve(sqrt_m[:, None] * y)
+
+        b = block_size or _default_block(k)
+        if method == "krylov-schur" and (n <= DENSE_MAX_VERTICES or not _fits_krylov(n, k, b)):
+            # small problems: a dense generalized eigensolve is exact and fast
+            lam_d, x_d = sla.eigh(
+                self.stiffness.toarray(), np.diag(self.mass), subset_by_index=[0, k - 1]
+            )
+            theta, y = 1.0 / (lam_d - self.sigma), sqrt_m[:, None] * x_d
+            stats = {"solves": 0, "restarts": 0, "dense": True}
+        elif method == "krylov-schur":
+            # Deflate the known kernel of L exactly: one constant per connected component.
+            # Without it the huge θ_0 = 1/|σ| sets a rounding floor far above tol for the rest.
+            z = self._kernel_basis(sqrt_m)
+            nz = z.shape[1]
+
+            def apply_deflated(y: np.ndarray) -> np.ndarray:
+                w = apply_t(y)
+                return w - z @ (z.T @ w)
+
+            theta, y, stats = _block_krylov_schur(
+                apply_deflated, n, k - nz, b=b, tol=tol, max_restarts=max_restarts, deflate=z
+            )
+            theta = np.concatenate([np.full(nz, 1.0 / -self.sigma), theta])
+            y = np.hstack([z, y])
+        elif method == "arpack":
+            op = spla.LinearOperator((n, n), matvec=lambda x: apply_t(x[:, None])[:, 0])
+            v0 = np.random.default_rng(0).standard_normal(n)
+            try:
+                theta, y = spla.eigsh(op, k=k, which="LA", v0=v0, tol=0.0)
+            except spla.ArpackNoConvergence as exc:
+                raise ConvergenceError(
+                    f"k: ARPACK did not converge for k={k} ({len(exc.eigenvalues)} converged); "
+                    "use method='krylov-schur' or a smaller k"
+                ) from exc
+            stats = {"solves": None, "restarts": None}
+        else:
+            raise ValueError(
+                f"method: unknown solver {method!r}; use 'krylov-schur' (default) or 'arpack'"
+            )
+        x = inv_sqrt_m[:, None] * y
+        # Rayleigh–Ritz on the original pencil: optimal values inside the converged subspace
+        lx = self.stiffness @ x
+        h = x.T @ lx
+        g = x.T @ (self.mass[:, None] * x)
+        lam, rot = sla.eigh(0.5 * (h + h.T), 0.5 * (g + g.T))
+        x = x @ rot
+        order = np.argsort(lam, kind="stable")
+        lam, x = lam[order], x[:, order]
+        x *= canonical_signs(x)
+        elapsed = time.perf_counter() - t0
+        zero_cut = ZERO_EIGENVALUE_RTOL * 4.0 * np.pi / self.area
+        n_zero = int(np.count_nonzero(lam < zero_cut))
+        if n_zero > 1:
+            warnings.warn(
+                f"mesh: {n_zero} zero eigenvalues (one per connected component: "
+                f"{self.n_components} components); spectra of disconnected meshes mix the "
+                "components: analyse mesh.largest_component().mesh instead",
+                SpectrumWarning,
+                stacklevel=3,
+            )
+        info = {
+            "method": method,
+            "backend": fac.backend,
+            "sigma": self.sigma,
+            "tol": tol,
+            "k": k,
+            "n_vertices": n,
+            "timings": {**self.timings, "eigensolve": elapsed},
+            **stats,
+        }
+        return Spectrum(
+            _readonly(lam),
+            _readonly(x),
+            _readonly(self.mass.copy()),
+            self.area,
+            max(n_zero, 1) if lam[0] < zero_cut else n_zero,
+            info,
+        )
+
+
+def _check_k(k: int, n: int) -> int:
+    if isinstance(k, bool) or not isinstance(k, (int, np.integer)):
+        raise TypeError(f"k: expected an int (got {type(k).__name__})")
+    k = int(k)
+    if k < 1:
+        raise ValueError(f"k: must be at least 1 (got {k})")
+    if k >= n:
+        raise ValueError(
+            f"k: must be smaller than the number of vertices (got k={k}, n={n}); "
+            "ask for fewer eigenpairs or use a finer mesh"
+        )
+    return k
+
+
+#: Meshes up to this many vertices are solved densely (LAPACK), exactly and in well under 1 s.
+DENSE_MAX_VERTICES = 1200
+
+
+def _krylov_sizes(n: int, k: int, b: int) -> tuple[int, int]:
+    """Maximum basis size and number of Ritz vectors kept at a restart."""
+    m_max = int(min(n - 1, max(int(2.5 * k) + 2 * b, k + 6 * b)))
+    m_max -= m_max % b
+    keep = min(k + max(b, int(0.3 * k)), m_max - 2 * b)
+    return m_max, keep
+
+
+def _fits_krylov(n: int, k: int, b: int) -> bool:
+    return _krylov_sizes(n, k, b)[1] >= k
+
+
+def _default_block(k: int) -> int:
+    """Block size ≈ k/8 clipped to [4, 8].
+
+    Measured at 111k vertices, k = 130: b = 8 needs 480 solves, b = 16 736, b = 24 888; a
+    multi-RHS CHOLMOD solve costs ~4.3 ms per right-hand side at b = 8 against 10.7 ms alone,
+    and every block step streams the whole basis through memory, so b = 8 is the sweet spot.
+    """
+    return int(np.clip(k // 8, 4, 8))
+
+
+def _cholesky_qr(w: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """One Cholesky-QR step ``w = q r`` (BLAS-3); None when ``wᵀw`` is not positive definite."""
+    g = w.T @ w
+    try:
+        r = np.linalg.cholesky(g).T
+    except np.linalg.LinAlgError:
+        return None
+    if np.min(np.abs(np.diag(r))) < 1e-7 * np.max(np.abs(np.diag(r))):
+        return None  # too ill-conditioned for Cholesky-QR to keep orthogonality
+    rinv = sla.solve_triangular(r, np.eye(r.shape[0]))
+    return w @ rinv, r
+
+
+def _orthonormalize(
+    w: np.ndarray, q: np.ndarray, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Orthogonalize ``w`` against the orthonormal ``q`` (one block classical Gram–Schmidt pass
+    after the caller's local three-term step), then orthonormalize it (Cholesky-QR2).
+
+    Returns the coefficients ``c = qᵀ w``, the new orthonormal block and its triangular factor.
+    Rank-deficient directions are replaced by random ones (orthogonalized too) with zero coupling.
+    """
+    c = q.T @ w
+    w = w - q @ c
+    first = _cholesky_qr(w)
+    second = _cholesky_qr(first[0]) if first is not None else None
+    if first is not None and second is not None:
+        # re-orthogonalize the (already tiny) leak back into q once more, cheaply
+        return c, second[0], second[1] @ first[1]
+    # rank-deficient block: Householder QR with random replacement directions
+    c2 = q.T @ w
+    w -= q @ c2
+    c += c2
+    qn, r = np.linalg.qr(w)
+    scale = np.abs(np.diag(r))
+    small = scale < 1e-10 * max(1e-300, float(scale.max(initial=0.0)))
+    if np.any(small):
+        z = rng.standard_normal((w.shape[0], int(small.sum())))
+        basis = np.hstack([q, qn[:, ~small]])
+        for _ in range(2):
+            z -= basis @ (basis.T @ z)
+        zq, _ = np.linalg.qr(z)
+        qn = qn.copy()
+        qn[:, small] = zq
+        r = r.copy()
+        r[small, :] = 0.0
+    return c, qn, r
+
+
+def _block_krylov_schur(
+    apply_t,
+    n: int,
+    k: int,
+    *,
+    b: int,
+    tol: float,
+    max_restarts: int,
+    deflate: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Largest k eigenpairs of the symmetric positive operator ``apply_t`` on the orthogonal
+    complement of the orthonormal columns of ``deflate``.
+
+    Thick-restart block Lanczos with full reorthogonalization: the basis grows by blocks of b
+    vectors up to ``m_max``; then the Ritz vectors of the ``keep`` largest values (plus the
+    residual block) are kept and the projected matrix becomes diagonal with one coupling row.
+    """
+    rng = np.random.default_rng(20130101)
+    m_max, keep = _krylov_sizes(n, k, b)
+    q = np.empty((n, m_max + b), order="F")  # column blocks contiguous
+    h = np.zeros((m_max + b, m_max + b))
+    if k <= 0:
+        return np.empty(0), np.empty((n, 0)), {"solves": 0, "restarts": 0}
+    v0 = rng.standard_normal((n, b))
+    for _ in range(2):
+        v0 -= deflate @ (deflate.T @ v0)
+    q[:, :b], _ = np.linalg.qr(v0)
+    m = 0  # columns of q[:, :m] are the basis; q[:, m:m+b] is the next block
+    local_start = 0  # first column whose coupling to the next block is non-zero
+    solves = 0
+    restarts = 0
+    theta = np.empty(0)
+    s = np.empty((0, 0))
+    while True:
+        while m + b <= m_max:
+            blk = slice(m, m + b)
+            w = apply_t(q[:, blk])
+            solves += b
+            # local step: the couplings to earlier blocks are known (symmetry of h)
+            lo = local_start
+            known = h[lo:m, blk]
+            w -= q[:, lo:m] @ known
+            diag = q[:, blk].T @ w
+            w -= q[:, blk] @ diag
+            c, qn, r = _orthonormalize(w, q[:, : m + b], rng)
+            c[lo:m] += known
+            c[m : m + b] += diag
+            local_start = m
+            h[: m + b, blk] = c
+            h[blk, : m + b] = c.T
+            q[:, m + b : m + 2 * b] = qn
+            h[m + b : m + 2 * b, blk] = r
+            h[blk, m + b : m + 2 * b] = r.T
+            m += b
+        hm = h[:m, :m]
+        theta, s = np.linalg.eigh(0.5 * (hm + hm.T))
+        theta, s = theta[::-1], s[:, ::-1]
+        coupling = h[m : m + b, :m]  # residual block's coupling to the basis
+        resid = np.linalg.norm(coupling @ s[:, :k], axis=0)
+        converged = resid <= tol * np.abs(theta[:k])
+        log.debug("restart %d: %d/%d converged %s", restarts, int(converged.sum()), k, np.array2string(resid / np.abs(theta[:k]), precision=1))
+        if np.all(converged):
+            break
+        if restarts >= max_restarts:
+            raise ConvergenceError(
+                f"k: block Krylov–Schur did not converge ({int(converged.sum())} of {k} "
+                f"eigenpairs after {restarts} restarts, {solves} solves); raise max_restarts, "
+                "loosen tol, or try method='arpack'"
+            )
+        restarts += 1
+        # thick restart: keep the `keep` largest Ritz vectors and the residual block
+        sk = s[:, :keep]
+        q[:, :keep] = q[:, :m] @ sk
+        q[:, keep : keep + b] = q[:, m : m + b]
+        cpl = coupling @ sk
+        h[:] = 0.0
+        h[np.arange(keep), np.arange(keep)] = theta[:keep]
+        h[keep : keep + b, :keep] = cpl
+        h[:keep, keep : keep + b] = cpl.T
+        m = keep  # the residual block q[:, keep:keep+b] is expanded next
+        local_start = 0
+    y = q[:, :m] @ s[:, :k]
+    return theta[:k], y, {"solves": solves, "restarts": restarts, "basis": m_max, "block": b}
+
+
+def laplace_spectrum(
+    mesh: Mesh,
+    k: int,
+    *,
+    method: Method = "krylov-schur",
+    backend: Backend = "auto",
+    tol: float = DEFAULT_TOL,
+) -> Spectrum:
+    """The k smallest eigenpairs of the cotangent Laplace–Beltrami operator (Eq. 5).
+
+    Parameters
+    ----------
+    mesh : Mesh
+    k : int
+        Number of eigenpairs, ``1 <= k < n``; ``λ_0 ≈ 0`` is included.
+    method : {"krylov-schur", "arpack"}
+        Block Krylov–Schur (default, fast at large k) or scipy's ARPACK (reference).
+    backend : {"auto", "cholespy", "superlu"}
+    tol : float
+        Relative residual for convergence (see :data:`DEFAULT_TOL`).
+
+    Returns
+    -------
+    Spectrum
+
+    Raises
+    ------
+    ValueError
+        ``k`` out of range.
+    ConvergenceError
+        The iteration did not converge.
+
+    Warns
+    -----
+    SpectrumWarning
+        Several zero eigenvalues (a mesh with several components).
+    """
+    return LaplaceOperator(mesh, backend=backend).spectrum(k, method=method, tol=tol)
