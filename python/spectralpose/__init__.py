@@ -11,7 +11,15 @@ from .errors import (
     SpectralPoseWarning,
     SpectrumWarning,
 )
+from .dna import (
+    RetrievalScores,
+    retrieval_scores,
+    shape_dna,
+    shape_dna_distance,
+    shape_dna_distances,
+)
 from .mesh import Component, Mesh, MeshProblem, MeshReport, Topology, mesh_report
+from .spectrum import LaplaceOperator, Spectrum, laplace_spectrum
 
 try:
     __version__ = version("spectralpose")
@@ -20,6 +28,9 @@ except PackageNotFoundError:  # pragma: no cover - running from a source tree
 
 __all__ = [
     "Component",
+    "LaplaceOperator",
+    "RetrievalScores",
+    "Spectrum",
     "ConvergenceError",
     "InvalidMeshError",
     "Mesh",
@@ -32,5 +43,10 @@ __all__ = [
     "SpectrumWarning",
     "Topology",
     "__version__",
+    "laplace_spectrum",
     "mesh_report",
+    "retrieval_scores",
+    "shape_dna",
+    "shape_dna_distance",
+    "shape_dna_distances",
 ]

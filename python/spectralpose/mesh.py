@@ -416,8 +416,9 @@ def _check(vertices: object, faces: object) -> tuple[MeshReport, np.ndarray | No
             )
         )
     topo: Topology | None = None
-    if not repeated.size:
-        topo = topology_numpy(v, f)
+    if repeated.size < f.shape[0]:
+        # topology of the faces that are at least triangles, so every problem shows at once
+        topo = topology_numpy(v, f if not repeated.size else np.delete(f, repeated, axis=0))
         if topo.n_nonmanifold_edges:
             problems.append(
                 MeshProblem(
@@ -462,7 +463,7 @@ def _check(vertices: object, faces: object) -> tuple[MeshReport, np.ndarray | No
                     "gets one zero eigenvalue each: use mesh.largest_component()",
                 )
             )
-        if not topo.n_nonmanifold_edges:
+        if not topo.n_nonmanifold_edges and not repeated.size:
             dkeys = f.reshape(-1) * n + np.roll(f, -1, axis=1).reshape(-1)
             _, dcount = np.unique(dkeys, return_counts=True)
             flipped = int(np.count_nonzero(dcount > 1))
