@@ -18,6 +18,7 @@ from .dna import (
     shape_dna_distance,
     shape_dna_distances,
 )
+from .io import SUPPORTED_EXTENSIONS, load_mesh, save_mesh
 from .mesh import Component, Mesh, MeshProblem, MeshReport, Topology, mesh_report
 from .spectrum import LaplaceOperator, Spectrum, laplace_spectrum
 
@@ -30,6 +31,7 @@ __all__ = [
     "Component",
     "LaplaceOperator",
     "RetrievalScores",
+    "SUPPORTED_EXTENSIONS",
     "Spectrum",
     "ConvergenceError",
     "InvalidMeshError",
@@ -44,8 +46,10 @@ __all__ = [
     "Topology",
     "__version__",
     "laplace_spectrum",
+    "load_mesh",
     "mesh_report",
     "retrieval_scores",
+    "save_mesh",
     "shape_dna",
     "shape_dna_distance",
     "shape_dna_distances",

@@ -42,6 +42,9 @@ Severity = Literal["error", "warning", "info"]
 #: diagonal: ~100 ulps of the coordinates, so only faces degenerate to round-off are rejected.
 ZERO_AREA_RTOL = 1e-14
 
+#: Largest accepted |coordinate|: squared lengths and areas of larger ones overflow float64.
+MAX_COORDINATE = 1e150
+
 
 @dataclass(frozen=True)
 class MeshProblem:
@@ -188,6 +191,18 @@ def _as_vertex_array(vertices: object, problems: list[MeshProblem]) -> np.ndarra
                 "nonfinite",
                 f"vertices: {bad.size} vertices have NaN or infinite coordinates "
                 f"(rows {_sample(bad)}); remove or repair them before building the mesh",
+            )
+        )
+        return None
+    big = float(np.abs(v).max())
+    if big > MAX_COORDINATE:
+        problems.append(
+            MeshProblem(
+                "error",
+                "vertices",
+                "too_large",
+                f"vertices: coordinates too large for areas and cotangents in float64 "
+                f"(max |x| = {big:.3g} > {MAX_COORDINATE:g}); rescale the mesh",
             )
         )
         return None

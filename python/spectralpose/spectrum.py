@@ -294,6 +294,7 @@ class LaplaceOperator:
             )
             theta = np.concatenate([np.full(nz, 1.0 / -self.sigma), theta])
             y = np.hstack([z, y])
+            stats["deflated"] = nz
         elif method == "arpack":
             op = spla.LinearOperator((n, n), matvec=lambda x: apply_t(x[:, None])[:, 0])
             v0 = np.random.default_rng(0).standard_normal(n)
@@ -310,18 +311,22 @@ class LaplaceOperator:
                 f"method: unknown solver {method!r}; use 'krylov-schur' (default) or 'arpack'"
             )
         x = inv_sqrt_m[:, None] * y
-        # Rayleigh–Ritz on the original pencil: optimal values inside the converged subspace
-        lx = self.stiffness @ x
-        h = x.T @ lx
-        g = x.T @ (self.mass[:, None] * x)
-        lam, rot = sla.eigh(0.5 * (h + h.T), 0.5 * (g + g.T))
-        x = x @ rot
-        order = np.argsort(lam, kind="stable")
+        # Rayleigh–Ritz on the original pencil: optimal values inside the converged subspace.
+        # Deflated kernel vectors (exact, λ = 0) stay out of it.
+        nz = stats.get("deflated", 0)
+        xr = x[:, nz:]
+        h = xr.T @ (self.stiffness @ xr)
+        g = xr.T @ (self.mass[:, None] * xr)
+        lam_r, rot = sla.eigh(0.5 * (h + h.T), 0.5 * (g + g.T))
+        lam = np.concatenate([np.zeros(nz), lam_r])
+        x = np.hstack([x[:, :nz], xr @ rot])
+        order = np.argsort(lam, kind="stable")[:k]  # k < number of components: keep k
         lam, x = lam[order], x[:, order]
         x *= canonical_signs(x)
         elapsed = time.perf_counter() - t0
         zero_cut = ZERO_EIGENVALUE_RTOL * 4.0 * np.pi / self.area
-        n_zero = int(np.count_nonzero(lam < zero_cut))
+        lam[np.abs(lam) < zero_cut] = 0.0  # round-off of a zero eigenvalue is not information
+        n_zero = int(np.count_nonzero(lam == 0.0))
         if n_zero > 1:
             warnings.warn(
                 f"mesh: {n_zero} zero eigenvalues (one per connected component: "
@@ -345,7 +350,7 @@ class LaplaceOperator:
             _readonly(x),
             _readonly(self.mass.copy()),
             self.area,
-            max(n_zero, 1) if lam[0] < zero_cut else n_zero,
+            n_zero,
             info,
         )
 
