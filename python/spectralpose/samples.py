@@ -868,10 +868,12 @@ _POSES: dict[str, tuple[tuple[str, dict[str, tuple[float, float, float]]], ...]]
 def figure_joint_names(kind: FigureKind = "quadruped") -> tuple[str, ...]:
     """Names of the joints (one per bone, parents first) of a figure kind.
 
-    Joint 0 is the root (``"spine"``); the others are ``neck``, ``head``, then per limb the
-    upper and lower joint (``shoulder_fl``/``elbow_fl``, ``hip_hl``/``knee_hl`` … for the
-    quadruped's front/hind left/right legs, ``shoulder_l``/``elbow_l``, ``hip_l``/``knee_l`` …
-    for the humanoid) and, for the quadruped, ``tail`` and ``tail_tip``.
+    Joint 0 is the root (``"spine"``); then come ``neck``, ``head``, for the quadruped
+    ``tail`` and ``tail_tip``, and per limb the upper and lower joint: ``shoulder_fl``,
+    ``elbow_fl``, ``shoulder_fr``, ``elbow_fr``, ``hip_hl``, ``knee_hl``, ``hip_hr``,
+    ``knee_hr`` for the quadruped's front/hind left/right legs (13 joints), ``shoulder_l``,
+    ``elbow_l``, ``shoulder_r``, ``elbow_r``, ``hip_l``, ``knee_l``, ``hip_r``, ``knee_r`` for
+    the humanoid (11 joints).
     """
     return tuple(b.name for b in _bones(kind))
 

@@ -369,3 +369,11 @@ def test_figure_arguments_are_checked(kwargs: dict, match: str) -> None:
 def test_figure_poses_count_is_checked() -> None:
     with pytest.raises(ValueError, match="n: only 5 standard humanoid poses"):
         figure_poses(6, kind="humanoid")
+
+
+def test_edge_flips_refuse_an_open_mesh() -> None:
+    from spectralpose.samples import _delaunay_flips
+
+    sheet = plane(4)
+    with pytest.raises(RuntimeError, match="faces: internal error, the implicit mesh is not"):
+        _delaunay_flips(sheet.vertices, sheet.faces)
