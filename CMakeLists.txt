@@ -19,7 +19,12 @@ if(NOT OpenMesh_FOUND)
 endif()
 
 # The kernels: plain C++17 + OpenMesh, no Python.
-add_library(spectralpose_kernels STATIC cpp/src/topology.cpp)
+add_library(spectralpose_kernels STATIC
+  cpp/src/topology.cpp
+  cpp/src/halfedges.cpp
+  cpp/src/isocontour.cpp
+  cpp/src/shrink.cpp
+  cpp/src/reeb.cpp)
 target_include_directories(spectralpose_kernels PUBLIC cpp/include)
 target_link_libraries(spectralpose_kernels PUBLIC OpenMeshCore)
 set_target_properties(spectralpose_kernels PROPERTIES POSITION_INDEPENDENT_CODE ON)

@@ -4,13 +4,16 @@
 #include <pybind11/stl.h>
 
 #include <OpenMesh/Core/System/omstream.hh>
+#include <algorithm>
 #include <stdexcept>
 
+#include "spectralpose/skeleton.hpp"
 #include "spectralpose/topology.hpp"
 
 namespace py = pybind11;
 using Vertices = py::array_t<double, py::array::c_style | py::array::forcecast>;
 using Faces = py::array_t<std::int64_t, py::array::c_style | py::array::forcecast>;
+using Field = py::array_t<double, py::array::c_style | py::array::forcecast>;
 
 namespace {
 
@@ -50,16 +53,121 @@ py::dict topology(const Vertices& vertices, const Faces& faces) {
   return d;
 }
 
+void check_field_shape(const py::array& a) {
+  if (a.ndim() != 1) throw std::invalid_argument("field: expected shape (n,)");
+}
+
+template <typename T>
+py::array_t<T> to_array(const std::vector<T>& v, std::int64_t cols = 0) {
+  if (cols > 0) {
+    py::array_t<T> out({static_cast<py::ssize_t>(v.size() / cols), static_cast<py::ssize_t>(cols)});
+    std::copy(v.begin(), v.end(), out.mutable_data());
+    return out;
+  }
+  py::array_t<T> out(static_cast<py::ssize_t>(v.size()));
+  std::copy(v.begin(), v.end(), out.mutable_data());
+  return out;
+}
+
+py::dict iso_contours(const Vertices& vertices, const Faces& faces, const Field& field,
+                      double level) {
+  check_shape(vertices, "vertices");
+  check_shape(faces, "faces");
+  check_field_shape(field);
+  const std::int64_t n = vertices.shape(0), m = faces.shape(0);
+  const double* v = vertices.data();
+  const std::int64_t* f = faces.data();
+  const double* s = field.data();
+  const std::int64_t ns = field.shape(0);
+  spectralpose::Contours c;
+  {
+    py::gil_scoped_release release;
+    spectralpose::check_field(s, ns, n);
+    c = spectralpose::iso_contours(v, n, f, m, s, level);
+  }
+  std::vector<std::int64_t> edges(2 * c.t.size());
+  for (std::size_t k = 0; k < c.t.size(); ++k) {
+    edges[2 * k] = c.edge_a[k];
+    edges[2 * k + 1] = c.edge_b[k];
+  }
+  py::dict d;
+  d["edges"] = to_array(edges, 2);
+  d["t"] = to_array(c.t);
+  d["points"] = to_array(c.points, 3);
+  d["offsets"] = to_array(c.offsets);
+  std::vector<bool> closed(c.closed.begin(), c.closed.end());
+  py::array_t<bool> cl(static_cast<py::ssize_t>(closed.size()));
+  for (std::size_t k = 0; k < closed.size(); ++k) cl.mutable_data()[k] = closed[k];
+  d["closed"] = cl;
+  return d;
+}
+
+py::array_t<double> shrink(const Vertices& vertices, const Faces& faces, const Field& field,
+                           std::int64_t iterations) {
+  check_shape(vertices, "vertices");
+  check_shape(faces, "faces");
+  check_field_shape(field);
+  const std::int64_t n = vertices.shape(0), m = faces.shape(0);
+  const double* v = vertices.data();
+  const std::int64_t* f = faces.data();
+  const double* s = field.data();
+  const std::int64_t ns = field.shape(0);
+  std::vector<double> out;
+  {
+    py::gil_scoped_release release;
+    spectralpose::check_field(s, ns, n);
+    out = spectralpose::shrink(v, n, f, m, s, iterations);
+  }
+  return to_array(out, 3);
+}
+
+py::dict reeb_graph(const Vertices& vertices, const Faces& faces, const Field& field) {
+  check_shape(vertices, "vertices");
+  check_shape(faces, "faces");
+  check_field_shape(field);
+  const std::int64_t n = vertices.shape(0), m = faces.shape(0);
+  const double* v = vertices.data();
+  const std::int64_t* f = faces.data();
+  const double* s = field.data();
+  const std::int64_t ns = field.shape(0);
+  spectralpose::Reeb r;
+  {
+    py::gil_scoped_release release;
+    spectralpose::check_field(s, ns, n);
+    r = spectralpose::reeb_graph(v, n, f, m, s);
+  }
+  std::vector<std::int64_t> arcs(2 * r.arc_lo.size());
+  for (std::size_t a = 0; a < r.arc_lo.size(); ++a) {
+    arcs[2 * a] = r.arc_lo[a];
+    arcs[2 * a + 1] = r.arc_hi[a];
+  }
+  py::dict d;
+  d["node_vertex"] = to_array(r.node_vertex);
+  d["node_kind"] = to_array(r.node_kind);
+  d["arcs"] = to_array(arcs, 2);
+  d["arc_of_vertex"] = to_array(r.arc_of_vertex);
+  d["node_of_vertex"] = to_array(r.node_of_vertex);
+  d["node_loops"] = to_array(r.node_loops);
+  d["n_pieces"] = r.n_pieces;
+  return d;
+}
+
 }  // namespace
 
 PYBIND11_MODULE(_core, m) {
-  m.doc() = "spectralpose C++ kernels (OpenMesh): topology; later iso-contours, shrinking, Reeb";
+  m.doc() = "spectralpose C++ kernels (OpenMesh): topology, iso-contours, shrinking, Reeb graph";
   // OpenMesh prints one line per refused face; the kernels count those faces instead.
   omerr().disable();
   omout().disable();
   omlog().disable();
   m.def("topology", &topology, py::arg("vertices"), py::arg("faces"),
         "Topology report of a triangle mesh built as an OpenMesh TriMesh (raw dict).");
+  m.def("iso_contours", &iso_contours, py::arg("vertices"), py::arg("faces"), py::arg("field"),
+        py::arg("level"), "Iso-contour polylines of a per-vertex field at one level (raw dict).");
+  m.def("shrink", &shrink, py::arg("vertices"), py::arg("faces"), py::arg("field"),
+        py::arg("iterations"), "Iso-contour shrinking (paper Section 6.1): (n, 3) positions.");
+  m.def("reeb_graph", &reeb_graph, py::arg("vertices"), py::arg("faces"), py::arg("field"),
+        "Reeb graph of a per-vertex field (raw dict of nodes, arcs, vertex maps).");
 #ifdef SPECTRALPOSE_VERSION
   m.attr("__version__") = SPECTRALPOSE_VERSION;
 #endif

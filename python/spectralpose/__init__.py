@@ -21,6 +21,17 @@ from .dna import (
 from .io import SUPPORTED_EXTENSIONS, load_mesh, save_mesh
 from .mesh import Component, Mesh, MeshProblem, MeshReport, Topology, mesh_report
 from .spectrum import LaplaceOperator, Spectrum, laplace_spectrum
+from .skeleton import (
+    Contours,
+    ReebGraph,
+    Skeleton,
+    SkeletonError,
+    draw_skeleton,
+    extract_skeleton,
+    iso_contours,
+    reeb_graph,
+)
+from .joints import Joints, detect_joints
 
 try:
     __version__ = version("spectralpose")
@@ -29,6 +40,16 @@ except PackageNotFoundError:  # pragma: no cover - running from a source tree
 
 __all__ = [
     "Component",
+    "Contours",
+    "Joints",
+    "ReebGraph",
+    "Skeleton",
+    "SkeletonError",
+    "detect_joints",
+    "draw_skeleton",
+    "extract_skeleton",
+    "iso_contours",
+    "reeb_graph",
     "LaplaceOperator",
     "RetrievalScores",
     "SUPPORTED_EXTENSIONS",

@@ -7,7 +7,7 @@ import numpy as np
 from . import _core
 from .mesh import Topology
 
-__all__ = ["topology_native"]
+__all__ = ["iso_contours_native", "reeb_graph_native", "shrink_native", "topology_native"]
 
 
 def topology_native(vertices: np.ndarray, faces: np.ndarray) -> Topology:
@@ -23,3 +23,34 @@ def topology_native(vertices: np.ndarray, faces: np.ndarray) -> Topology:
     tuples = {k: tuple(int(x) for x in v) for k, v in raw.items() if isinstance(v, list)}
     scalars = {k: int(v) for k, v in raw.items() if not isinstance(v, list)}
     return Topology(**scalars, **tuples)
+
+
+def iso_contours_native(
+    vertices: np.ndarray, faces: np.ndarray, field: np.ndarray, level: float
+) -> dict[str, np.ndarray]:
+    """Raw iso-contour pieces from the C++ kernel (see :mod:`spectralpose.skeleton.isocontour`)."""
+    return dict(_core.iso_contours(*_prepare(vertices, faces, field), float(level)))
+
+
+def shrink_native(
+    vertices: np.ndarray, faces: np.ndarray, field: np.ndarray, iterations: int
+) -> np.ndarray:
+    """(n, 3) float64 shrunk positions from the C++ kernel (paper Section 6.1)."""
+    return np.asarray(_core.shrink(*_prepare(vertices, faces, field), int(iterations)))
+
+
+def reeb_graph_native(
+    vertices: np.ndarray, faces: np.ndarray, field: np.ndarray
+) -> dict[str, np.ndarray | int]:
+    """Raw Reeb graph pieces from the C++ kernel (see :mod:`spectralpose.skeleton.reeb`)."""
+    return dict(_core.reeb_graph(*_prepare(vertices, faces, field)))
+
+
+def _prepare(
+    vertices: np.ndarray, faces: np.ndarray, field: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    return (
+        np.ascontiguousarray(vertices, dtype=np.float64),
+        np.ascontiguousarray(faces, dtype=np.int64),
+        np.ascontiguousarray(field, dtype=np.float64),
+    )
