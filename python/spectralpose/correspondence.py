@@ -20,19 +20,20 @@ out mirrored; that is expected.
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 from scipy.spatial import cKDTree
 
-from .embedding import spectral_embedding, unit_area_basis
+from .embedding import unit_area_basis
+from .mesh import Mesh
 from .spectrum import Spectrum
 
 __all__ = [
     "Correspondence",
     "align_eigenfunctions",
-    "farthest_point_sample",
+    "map_distortion",
     "nearest_neighbors",
     "spectral_correspondence",
 ]
@@ -43,9 +44,11 @@ KDTREE_MAX_DIM = 16
 
 
 def nearest_neighbors(queries: np.ndarray, points: np.ndarray, *, chunk: int = 2048) -> tuple[np.ndarray, np.ndarray]:
-    """Exact Euclidean nearest neighbour of every query row among ``points`` rows.
+    """Euclidean nearest neighbour of every query row among ``points`` rows.
 
-    Brute force with BLAS in chunks (k-d trees degrade to it in the 10–100 dimensions used here).
+    A k-d tree up to :data:`KDTREE_MAX_DIM` dimensions (exact); above, brute force with a
+    float32 GEMM in chunks (k-d trees degrade to it in 20–100 dimensions), 2.3× faster than
+    float64 measured end to end; near-ties may pick either point.
 
     Returns
     -------
@@ -57,31 +60,19 @@ def nearest_neighbors(queries: np.ndarray, points: np.ndarray, *, chunk: int = 2
     if q.shape[1] <= KDTREE_MAX_DIM:
         dist, idx = cKDTree(p).query(q)
         return idx.astype(np.int64), dist
-    p2 = np.einsum("ij,ij->i", p, p)
-    pt = np.ascontiguousarray(p.T)
+    # float32 GEMM: twice as fast; near-ties may resolve differently, which a point map allows
+    p32 = p.astype(np.float32)
+    pt = np.ascontiguousarray(p32.T)
+    p2 = np.einsum("ij,ij->i", p32, p32)
     idx = np.empty(q.shape[0], dtype=np.int64)
-    dist = np.empty(q.shape[0])
     for s in range(0, q.shape[0], chunk):
-        block = q[s : s + chunk]
-        d2 = p2[None, :] - 2.0 * (block @ pt)
-        j = np.argmin(d2, axis=1)
-        idx[s : s + chunk] = j
-        best = d2[np.arange(j.size), j] + np.einsum("ij,ij->i", block, block)
-        dist[s : s + chunk] = np.sqrt(np.maximum(best, 0.0))
+        block = q[s : s + chunk].astype(np.float32)
+        d2 = block @ pt
+        d2 *= -2.0
+        d2 += p2[None, :]
+        idx[s : s + chunk] = np.argmin(d2, axis=1)
+    dist = np.linalg.norm(q - p[idx], axis=1)
     return idx, dist
-
-
-def farthest_point_sample(points: np.ndarray, n: int, *, start: int = 0) -> np.ndarray:
-    """Indices of ``n`` points chosen greedily farthest from the chosen ones (deterministic)."""
-    pts = np.asarray(points, dtype=np.float64)
-    n = min(int(n), pts.shape[0])
-    chosen = np.empty(n, dtype=np.int64)
-    chosen[0] = start
-    d = np.linalg.norm(pts - pts[start], axis=1)
-    for i in range(1, n):
-        chosen[i] = int(np.argmax(d))
-        d = np.minimum(d, np.linalg.norm(pts - pts[chosen[i]], axis=1))
-    return chosen
 
 
 @dataclass(frozen=True)
@@ -98,12 +89,15 @@ class Correspondence:
         Sign pattern of the first ``d`` non-constant eigenfunctions chosen at initialization.
     residual : float
         Mean embedding distance of the final point map (unit-area basis; lower is better).
+    distortion : float
+        :func:`map_distortion` of the map (NaN when the meshes were not given).
     """
 
     match: np.ndarray
     functional_map: np.ndarray
     signs: np.ndarray
     residual: float
+    distortion: float = float("nan")
 
 
 def align_eigenfunctions(
@@ -139,6 +133,10 @@ def align_eigenfunctions(
 def _zoomout(
     phi_r: np.ndarray, phi_p: np.ndarray, w_r: np.ndarray, match: np.ndarray, ks: list[int]
 ) -> tuple[np.ndarray, np.ndarray, float]:
+    """ZoomOut: alternate functional map and point map while the basis grows through ``ks``.
+
+    (Weighting the point-map distances by ``1/√λ`` as in Eq. (8) was measured worse.)
+    """
     c = np.eye(ks[0])
     res = np.inf
     for k in ks:
@@ -147,6 +145,27 @@ def _zoomout(
         match, dist = nearest_neighbors(a, phi_p[:, :k] @ c.T)
         res = float(dist.mean())
     return match, c, res
+
+
+def _candidate_orders(
+    reference: Spectrum, pose: Spectrum, d: int, rtol: float
+) -> list[np.ndarray]:
+    """Orderings of the pose's first ``d`` non-constant eigenfunctions to try against the
+    reference's: the identity and every swap of neighbours whose eigenvalues (in either pose)
+    lie within ``rtol`` of each other — where eigenvector switches happen (Section 3)."""
+    lr = reference.eigenvalues[reference.n_zero : reference.n_zero + d + 1]
+    lp = pose.eigenvalues[pose.n_zero : pose.n_zero + d + 1]
+    close = [
+        i
+        for i in range(d - 1)
+        if abs(lr[i + 1] - lr[i]) < rtol * lr[i + 1] or abs(lp[i + 1] - lp[i]) < rtol * lp[i + 1]
+    ]
+    orders = [np.arange(d)]
+    for i in close:
+        o = np.arange(d)
+        o[[i, i + 1]] = o[[i + 1, i]]
+        orders.append(o)
+    return orders
 
 
 def _sample(spectrum: Spectrum, n: int, seed: int) -> np.ndarray:
@@ -158,72 +177,119 @@ def _sample(spectrum: Spectrum, n: int, seed: int) -> np.ndarray:
     return np.sort(rng.choice(spectrum.n_vertices, size=n, replace=False, p=p))
 
 
+def map_distortion(reference_mesh: Mesh, pose_mesh: Mesh, match: np.ndarray) -> float:
+    """Mean relative edge-length distortion of a point map (0 for an isometry).
+
+    ``mean |ℓ'_ij − ℓ_ij| / mean ℓ_ij`` over the reference edges, with ``ℓ'`` the length between
+    the matched points scaled to the reference's size. Tears and folds of a wrong map raise it;
+    a mirror-symmetric map does not. Measured on Sumner horse and CraGL cheburashka poses, the
+    refinement with the lowest distortion was the most accurate one in every case.
+    """
+    f = reference_mesh.faces
+    a = f.reshape(-1)
+    b = np.roll(f, -1, axis=1).reshape(-1)
+    keep = a < b  # each interior edge once (boundary edges may be kept once or dropped)
+    a, b = a[keep], b[keep]
+    length = np.linalg.norm(reference_mesh.vertices[a] - reference_mesh.vertices[b], axis=1)
+    scale = np.sqrt(pose_mesh.area / reference_mesh.area)
+    y = pose_mesh.vertices
+    mapped = np.linalg.norm(y[match[a]] - y[match[b]], axis=1) / scale
+    return float(np.mean(np.abs(mapped - length)) / np.mean(length))
+
+
+#: Refinement schedules tried after the sign search, as (k_final, step). Measured: (60, 4) is
+#: best on Sumner's (near-isometric) horse poses, (40, 2) on CraGL's skinned (stretching)
+#: cheburashka poses, where high frequencies do not transfer; the map distortion picks.
+DEFAULT_SCHEDULES = ((60, 4), (40, 2))
+
+
 def spectral_correspondence(
     reference: Spectrum,
     pose: Spectrum,
     *,
+    reference_mesh: Mesh | None = None,
+    pose_mesh: Mesh | None = None,
+    schedules: tuple[tuple[int, int], ...] = DEFAULT_SCHEDULES,
     d_init: int = 4,
-    k_final: int = 60,
     n_samples: int = 5000,
     n_probe: int = 1000,
-    step: int = 4,
     full_iterations: int = 3,
+    switch_rtol: float = 0.1,
 ) -> Correspondence:
     """Point map from the reference pose to another pose without registration.
 
     Parameters
     ----------
     reference, pose : Spectrum
-        With at least ``k_final`` eigenpairs each (one component each).
+        One component each, with at least ``max(k_final)`` eigenpairs.
+    reference_mesh, pose_mesh : Mesh, optional
+        The meshes of the spectra. With them, every schedule is run and the map of lowest
+        :func:`map_distortion` is kept; without them, only the first schedule runs.
+    schedules : tuple of (k_final, step)
+        Refinement schedules: the basis grows by ``step`` eigenfunctions up to ``k_final``.
     d_init : int
-        Non-constant eigenfunctions whose ``2**d_init`` sign patterns are tried.
-    k_final : int
-        Eigenfunctions of the final functional map.
+        Non-constant eigenfunctions whose ``2**d_init`` sign patterns (and switches of
+        neighbours whose eigenvalues lie within ``switch_rtol``) are tried.
     n_samples, n_probe : int
-        Area-weighted vertex samples for the refinement and for the sign search; the last
+        Area-weighted vertex samples for the refinement and the sign search; the last
         ``full_iterations`` passes run at full resolution. Measured on Sumner's horse: 2000
         refinement samples leave 74–89% of vertices within 0.05·√area, 5000 give 97%.
-    step : int
-        Growth of the basis per refinement iteration.
 
     Returns
     -------
     Correspondence
     """
-    k_final = min(k_final, reference.k, pose.k)
+    k_avail = min(reference.k, pose.k)
+    schedules = tuple((min(k, k_avail), st) for k, st in schedules)
+    if reference_mesh is None or pose_mesh is None:
+        schedules = schedules[:1]
     k0 = d_init + 1
-    if k_final < k0:
-        raise ValueError(f"k_final: must be at least d_init + 1 = {k0} (got {k_final})")
-    phi_r = unit_area_basis(reference)[:, :k_final]
-    phi_p = unit_area_basis(pose)[:, :k_final]
+    k_max = max(k for k, _ in schedules)
+    if min(k for k, _ in schedules) < k0:
+        raise ValueError(f"schedules: k_final must be at least d_init + 1 = {k0}")
+    phi_r = unit_area_basis(reference)[:, :k_max]
+    phi_p = unit_area_basis(pose)[:, :k_max]
 
     def weights(idx: np.ndarray) -> np.ndarray:
         w = reference.mass[idx]
         return w / w.sum()
 
-    # 1. sign patterns of the first d_init eigenfunctions, scored after a short refinement
+    # 1. sign patterns (and switches) of the first d_init eigenfunctions, scored after a short
+    #    refinement on a small sample
     r1, p1 = _sample(reference, n_probe, 1), _sample(pose, n_probe, 2)
-    ks_probe = list(range(k0, min(k0 + 3 * step, k_final) + 1, step))
-    best: tuple[float, np.ndarray] | None = None
-    for bits in itertools.product((1.0, -1.0), repeat=d_init):
-        signs = np.array((1.0, *bits))  # the constant function keeps its sign
-        init, _ = nearest_neighbors(phi_r[r1, :k0], phi_p[p1, :k0] * signs)
-        _, _, res = _zoomout(phi_r[r1], phi_p[p1], weights(r1), init, ks_probe)
-        if best is None or res < best[0]:
-            best = (res, signs)
+    ks_probe = list(range(k0, min(k0 + 12, k_max) + 1, 4))
+    best: tuple[float, np.ndarray, np.ndarray] | None = None
+    for order in _candidate_orders(reference, pose, d_init, switch_rtol):
+        cols = np.concatenate([[0], 1 + order])
+        for bits in itertools.product((1.0, -1.0), repeat=d_init):
+            signs = np.array((1.0, *bits))  # the constant function keeps its sign
+            init, _ = nearest_neighbors(phi_r[r1, :k0], phi_p[p1][:, cols] * signs)
+            _, _, res = _zoomout(phi_r[r1], phi_p[p1], weights(r1), init, ks_probe)
+            if best is None or res < best[0]:
+                best = (res, signs, cols)
     assert best is not None
-    signs = best[1]
-    # 2. spectral upsampling on a larger sample
+    _, signs, cols = best
     r2, p2 = _sample(reference, n_samples, 3), _sample(pose, n_samples, 4)
-    init, _ = nearest_neighbors(phi_r[r2, :k0], phi_p[p2, :k0] * signs)
-    ks = list(range(k0, k_final + 1, step))
-    if ks[-1] != k_final:
-        ks.append(k_final)
-    _, c, _ = _zoomout(phi_r[r2], phi_p[p2], weights(r2), init, ks)
-    # 3. full resolution
+    init, _ = nearest_neighbors(phi_r[r2, :k0], phi_p[p2][:, cols] * signs)
     w_full = reference.mass / reference.area
-    full, dist = nearest_neighbors(phi_r, phi_p @ c.T)
-    for _ in range(full_iterations):
-        c = phi_r.T @ (w_full[:, None] * phi_p[full])
-        full, dist = nearest_neighbors(phi_r, phi_p @ c.T)
-    return Correspondence(full, c, signs[1:], float(dist.mean()))
+    chosen: tuple[float, Correspondence] | None = None
+    for k_final, step in schedules:
+        # 2. spectral upsampling on a larger sample
+        ks = list(range(k0, k_final + 1, step))
+        if ks[-1] != k_final:
+            ks.append(k_final)
+        a, b = phi_r[:, :k_final], phi_p[:, :k_final]
+        _, c, _ = _zoomout(a[r2], b[p2], weights(r2), init, ks)
+        # 3. full resolution
+        full, dist = nearest_neighbors(a, b @ c.T)
+        for _ in range(full_iterations):
+            c = a.T @ (w_full[:, None] * b[full])
+            full, dist = nearest_neighbors(a, b @ c.T)
+        corr = Correspondence(full, c, signs[1:], float(dist.mean()))
+        if reference_mesh is None or pose_mesh is None:
+            return corr
+        score = map_distortion(reference_mesh, pose_mesh, full)
+        if chosen is None or score < chosen[0]:
+            chosen = (score, replace(corr, distortion=score))
+    assert chosen is not None
+    return chosen[1]

@@ -1,0 +1,384 @@
+"""Registration-free pose analysis: ``analyze_poses`` and its result ``PoseAnalysis``."""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import time
+import warnings
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .correspondence import DEFAULT_SCHEDULES, Correspondence, spectral_correspondence
+from .curvature import mean_curvature, spectral_lowpass
+from .dna import shape_dna, shape_dna_distance
+from .errors import MeshQualityWarning, SpectralPoseWarning
+from .mesh import Mesh
+from .rigidity import otsu_threshold, rigid_fit_residuals, segment_parts
+from .spectrum import LaplaceOperator, Spectrum
+
+__all__ = ["AnalysisParameters", "PoseAnalysis", "analyze_poses"]
+
+log = logging.getLogger(__name__)
+
+Signal = Literal["rigidity_residual", "curvature_range"]
+
+#: Shape-DNA distance (area form, index-weighted, 10 values) relative to the reference's own
+#: weighted DNA norm above which two "poses" are probably different models. Measured: pose
+#: families 0.01–0.08 (Sumner, TOSCA, CraGL); horse vs cat 0.25+.
+DIFFERENT_MODEL_RTOL = 0.15
+
+
+class DifferentModelWarning(SpectralPoseWarning):
+    """The poses' Shape-DNA differ far beyond the spread within one model."""
+
+
+@dataclass(frozen=True)
+class AnalysisParameters:
+    """Every parameter of an analysis (stored with the result)."""
+
+    reference: int = 0
+    schedules: tuple[tuple[int, int], ...] = DEFAULT_SCHEDULES
+    k_smooth: int | None = 130
+    signal: Signal = "curvature_range"
+    threshold: float | None = None
+    min_part_fraction: float = 0.01
+    neighbourhood: int = 24
+    jobs: int = 1
+
+
+@dataclass(frozen=True, eq=False)
+class PoseAnalysis:
+    """The result of :func:`analyze_poses`.
+
+    Attributes
+    ----------
+    meshes : list of Mesh
+        The analysed poses (largest components), reference at ``parameters.reference``.
+    correspondence : list of (n_ref,) int64 ndarray
+        ``correspondence[p][i]`` is the vertex of pose ``p`` matched to reference vertex ``i``
+        (identity for the reference).
+    mean_curvature : list of (n_p,) float64 ndarray
+        Smoothed signed mean curvature of each pose (Eq. 2 + low-pass on ``k_smooth`` pairs),
+        scaled to the reference's size (curvature × √(area_p / area_ref)).
+    curvature_min, curvature_max, curvature_range : (n_ref,) float64 ndarray
+        Over all poses, at the matched vertices (Section 5).
+    rigidity_residual : (n_ref,) float64 ndarray
+        Max over poses of the relative Kabsch residual of each vertex's neighbourhood.
+    articulated : (n_ref,) bool ndarray
+        ``signal > threshold`` after island cleaning.
+    parts : (n_ref,) int64 ndarray
+        Rigid part of each reference vertex, ``0 .. P-1`` by decreasing area; ``-1`` on the
+        articulated bands between them.
+    threshold : float
+        The threshold applied to ``parameters.signal`` (Otsu's split unless given).
+    shape_dna_distance : (N,) float64 ndarray
+        Relative Shape-DNA distance of each pose to the reference.
+    timings : dict of str to float
+        Seconds per stage.
+    """
+
+    meshes: list[Mesh]
+    correspondence: list[np.ndarray]
+    mean_curvature: list[np.ndarray]
+    curvature_min: np.ndarray
+    curvature_max: np.ndarray
+    curvature_range: np.ndarray
+    rigidity_residual: np.ndarray
+    articulated: np.ndarray
+    parts: np.ndarray
+    threshold: float
+    shape_dna_distance: np.ndarray
+    parameters: AnalysisParameters = field(default_factory=AnalysisParameters)
+    timings: dict = field(default_factory=dict)
+
+    @property
+    def reference(self) -> Mesh:
+        return self.meshes[self.parameters.reference]
+
+    @property
+    def n_parts(self) -> int:
+        return int(self.parts.max()) + 1 if self.parts.size else 0
+
+    @property
+    def signal(self) -> np.ndarray:
+        """The articulation signal the classification used."""
+        return getattr(self, self.parameters.signal)
+
+    def labels_on(self, p: int) -> np.ndarray:
+        """Part labels carried to pose ``p`` through the correspondence, (n_p,) int64.
+
+        Pose vertices hit by the map take the label of (one of) their reference vertices, the
+        lowest-index one; the others take the label of the nearest hit vertex in space.
+        """
+        mesh = self.meshes[p]
+        match = self.correspondence[p]
+        labels = np.full(mesh.n_vertices, -2, dtype=np.int64)
+        order = np.argsort(match, kind="stable")
+        first = np.unique(match[order], return_index=True)
+        labels[first[0]] = self.parts[order[first[1]]]
+        hit = labels > -2
+        if not hit.all():
+            tree = cKDTree(mesh.vertices[hit])
+            _, j = tree.query(mesh.vertices[~hit])
+            labels[~hit] = labels[hit][j]
+        return labels
+
+    # --- persistence ---------------------------------------------------------------------
+    def save(self, path: str | Path) -> Path:
+        """Write ``.npz`` (arrays, meshes included) with parameters and timings as JSON."""
+        path = Path(path)
+        if path.suffix != ".npz":
+            path = path.with_suffix(".npz")
+        arrays: dict[str, np.ndarray] = {}
+        for i, m in enumerate(self.meshes):
+            arrays[f"vertices_{i}"] = m.vertices
+            arrays[f"faces_{i}"] = m.faces
+            arrays[f"correspondence_{i}"] = self.correspondence[i]
+            arrays[f"mean_curvature_{i}"] = self.mean_curvature[i]
+        for name in (
+            "curvature_min",
+            "curvature_max",
+            "curvature_range",
+            "rigidity_residual",
+            "articulated",
+            "parts",
+            "shape_dna_distance",
+        ):
+            arrays[name] = getattr(self, name)
+        meta = {
+            "n_poses": len(self.meshes),
+            "names": [m.name for m in self.meshes],
+            "threshold": self.threshold,
+            "parameters": asdict(self.parameters),
+            "timings": self.timings,
+        }
+        arrays["meta"] = np.array(json.dumps(meta, sort_keys=True))
+        tmp = path.with_name(path.name + ".tmp.npz")
+        np.savez_compressed(tmp, **arrays)
+        tmp.replace(path)
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> PoseAnalysis:
+        with np.load(Path(path), allow_pickle=False) as d:
+            meta = json.loads(str(d["meta"]))
+            n = meta["n_poses"]
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", MeshQualityWarning)
+                meshes = [
+                    Mesh.from_arrays(d[f"vertices_{i}"], d[f"faces_{i}"], name=meta["names"][i])
+                    for i in range(n)
+                ]
+            return cls(
+                meshes=meshes,
+                correspondence=[d[f"correspondence_{i}"] for i in range(n)],
+                mean_curvature=[d[f"mean_curvature_{i}"] for i in range(n)],
+                curvature_min=d["curvature_min"],
+                curvature_max=d["curvature_max"],
+                curvature_range=d["curvature_range"],
+                rigidity_residual=d["rigidity_residual"],
+                articulated=d["articulated"],
+                parts=d["parts"],
+                threshold=float(meta["threshold"]),
+                shape_dna_distance=d["shape_dna_distance"],
+                parameters=AnalysisParameters(
+                    **{
+                        **meta["parameters"],
+                        "schedules": tuple(tuple(x) for x in meta["parameters"]["schedules"]),
+                    }
+                ),
+                timings=meta["timings"],
+            )
+
+
+def _prepare(mesh: Mesh, i: int) -> Mesh:
+    if not isinstance(mesh, Mesh):
+        raise TypeError(
+            f"meshes[{i}]: expected a spectralpose.Mesh (got {type(mesh).__name__}); "
+            "load it with spectralpose.load_mesh"
+        )
+    topo = mesh.report.topology
+    if topo is not None and (topo.n_components > 1 or topo.n_unreferenced_vertices):
+        warnings.warn(
+            f"meshes[{i}]: {topo.n_components} components; analysing the largest",
+            MeshQualityWarning,
+            stacklevel=3,
+        )
+        return mesh.largest_component().mesh
+    return mesh
+
+
+def _spectrum_and_curvature(mesh: Mesh, k: int, k_smooth: int | None) -> tuple[Spectrum, np.ndarray]:
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(1):
+        op = LaplaceOperator(mesh)
+        spec = op.spectrum(k)
+        h = mean_curvature(mesh, operator=op)
+        if k_smooth:
+            h = spectral_lowpass(h, spec, k_smooth)
+    return spec, h
+
+
+def _match(
+    reference: Spectrum, pose: Spectrum, ref_mesh: Mesh, pose_mesh: Mesh, schedules: tuple
+) -> Correspondence:
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(1):
+        return spectral_correspondence(
+            reference, pose, reference_mesh=ref_mesh, pose_mesh=pose_mesh, schedules=schedules
+        )
+
+
+def _map(fn, args: list[tuple], jobs: int) -> list:
+    if jobs <= 1 or len(args) <= 1:
+        return [fn(*a) for a in args]
+    with ProcessPoolExecutor(max_workers=min(jobs, len(args))) as pool:
+        futures = [pool.submit(fn, *a) for a in args]
+        return [f.result() for f in futures]
+
+
+def analyze_poses(
+    meshes: Sequence[Mesh],
+    *,
+    reference: int = 0,
+    schedules: tuple[tuple[int, int], ...] = DEFAULT_SCHEDULES,
+    k_smooth: int | None = 130,
+    signal: Signal = "curvature_range",
+    threshold: float | None = None,
+    min_part_fraction: float = 0.01,
+    neighbourhood: int = 24,
+    jobs: int | None = None,
+) -> PoseAnalysis:
+    """Which parts of a model are rigid and which bend, from unregistered poses.
+
+    Parameters
+    ----------
+    meshes : sequence of Mesh
+        2 or more poses of one model; any triangulations, vertex counts and scales.
+    reference : int
+        Index of the pose on which the per-vertex results live.
+    schedules : tuple of (k_final, step)
+        Correspondence refinement schedules (see :func:`spectral_correspondence`).
+    k_smooth : int or None
+        Low-pass of the mean curvature (paper default 130; None: unsmoothed).
+    signal : {"curvature_range", "rigidity_residual"}
+        Which articulation signal classifies the vertices (both are always computed). The
+        paper's curvature range is the default: measured through the registration-free
+        correspondence it separated CraGL's articulated vertices at least as well as the
+        rigid-fit residual on two of three rigs (see the README); with the *true*
+        correspondence the residual is far stronger (AUC 0.90–0.99).
+    threshold : float, optional
+        Override of the automatic (Otsu, area-weighted) threshold on ``signal``.
+    min_part_fraction : float
+        Islands below this fraction of the area are merged (see :func:`segment_parts`).
+    neighbourhood : int
+        Vertices per neighbourhood of the rigid-fit residual.
+    jobs : int, optional
+        Worker processes for the per-pose spectra and matches (default: CPU count, max 4).
+
+    Returns
+    -------
+    PoseAnalysis
+
+    Warns
+    -----
+    MeshQualityWarning
+        A pose has several components (the largest is analysed).
+    DifferentModelWarning
+        A pose's Shape-DNA is far from the reference's: probably not the same model.
+    """
+    if isinstance(meshes, Mesh) or len(meshes) < 2:
+        raise ValueError("meshes: pass at least two poses (a sequence of Mesh)")
+    n_poses = len(meshes)
+    if not -n_poses <= reference < n_poses:
+        raise ValueError(f"reference: index {reference} out of range for {n_poses} poses")
+    reference %= n_poses
+    if signal not in ("rigidity_residual", "curvature_range"):
+        raise ValueError(f"signal: unknown {signal!r}; use 'rigidity_residual' or 'curvature_range'")
+    jobs = int(jobs) if jobs else min(4, os.cpu_count() or 1)
+    schedules = tuple((int(k), int(st)) for k, st in schedules)
+    params = AnalysisParameters(
+        reference, schedules, k_smooth, signal, threshold, min_part_fraction, neighbourhood, jobs
+    )
+    timings: dict[str, float] = {}
+    t0 = time.perf_counter()
+    poses = [_prepare(m, i) for i, m in enumerate(meshes)]
+    k = max(max(k for k, _ in schedules), k_smooth or 0, 11)
+    small = min(m.n_vertices for m in poses)
+    if k >= small:
+        raise ValueError(
+            f"schedules/k_smooth: {k} eigenpairs need more vertices than the smallest pose has "
+            f"({small}); lower them"
+        )
+    results = _map(_spectrum_and_curvature, [(m, k, k_smooth) for m in poses], jobs)
+    spectra = [r[0] for r in results]
+    timings["spectra_curvature"] = time.perf_counter() - t0
+
+    ref_spec = spectra[reference]
+    dna_ref = shape_dna(ref_spec, 10, normalization="area")
+    norm = shape_dna_distance(dna_ref, np.zeros_like(dna_ref))
+    dna_dist = np.array(
+        [shape_dna_distance(dna_ref, shape_dna(s, 10, normalization="area")) / norm for s in spectra]
+    )
+    for i in np.flatnonzero(dna_dist > DIFFERENT_MODEL_RTOL):
+        warnings.warn(
+            f"meshes[{i}]: Shape-DNA differs from the reference's by {dna_dist[i]:.2f} (relative;"
+            f" poses of one model stay below {DIFFERENT_MODEL_RTOL}); probably a different "
+            "model: the analysis is unlikely to mean anything",
+            DifferentModelWarning,
+            stacklevel=2,
+        )
+
+    t1 = time.perf_counter()
+    others = [p for p in range(n_poses) if p != reference]
+    matched = _map(
+        _match,
+        [(ref_spec, spectra[p], poses[reference], poses[p], schedules) for p in others],
+        jobs,
+    )
+    correspondence: list[np.ndarray] = [np.empty(0, dtype=np.int64)] * n_poses
+    correspondence[reference] = np.arange(poses[reference].n_vertices, dtype=np.int64)
+    for p, c in zip(others, matched, strict=True):
+        correspondence[p] = c.match
+    timings["correspondence"] = time.perf_counter() - t1
+
+    t2 = time.perf_counter()
+    scale = [np.sqrt(s.area / ref_spec.area) for s in spectra]  # size of pose p / reference
+    curv = [r[1] * scale[p] for p, r in enumerate(results)]
+    carried = np.stack([curv[p][correspondence[p]] for p in range(n_poses)])
+    cmin, cmax = carried.min(axis=0), carried.max(axis=0)
+    ref_mesh = poses[reference]
+    positions = [poses[p].vertices[correspondence[p]] / scale[p] for p in others]
+    residual = rigid_fit_residuals(ref_mesh, positions, size=neighbourhood).max(axis=0)
+    sig = residual if signal == "rigidity_residual" else cmax - cmin
+    thr = otsu_threshold(sig, weights=ref_spec.mass) if threshold is None else float(threshold)
+    parts, art = segment_parts(
+        ref_mesh, sig > thr, ref_spec.mass, min_part_fraction=min_part_fraction
+    )
+    timings["classification"] = time.perf_counter() - t2
+    timings["total"] = time.perf_counter() - t0
+    return PoseAnalysis(
+        meshes=poses,
+        correspondence=correspondence,
+        mean_curvature=curv,
+        curvature_min=cmin,
+        curvature_max=cmax,
+        curvature_range=cmax - cmin,
+        rigidity_residual=residual,
+        articulated=art,
+        parts=parts,
+        threshold=thr,
+        shape_dna_distance=dna_dist,
+        parameters=params,
+        timings=timings,
+    )

@@ -1,0 +1,147 @@
+"""Pose analysis on procedural articulated figures (independently meshed poses)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.stats import rankdata
+
+from spectralpose import Mesh, laplace_spectrum
+from spectralpose.analysis import DifferentModelWarning, PoseAnalysis, analyze_poses
+from spectralpose.correspondence import map_distortion, spectral_correspondence
+from spectralpose.curvature import mean_curvature, spectral_lowpass
+from spectralpose.embedding import spectral_embedding
+from spectralpose.rigidity import otsu_threshold, segment_parts
+from spectralpose.samples import figure_poses, icosphere, torus
+
+
+def auc(score: np.ndarray, label: np.ndarray) -> float:
+    r = rankdata(score)
+    n1, n0 = label.sum(), (~label).sum()
+    return float((r[label].sum() - n1 * (n1 + 1) / 2) / (n1 * n0))
+
+
+@pytest.fixture(scope="module")
+def figures():
+    return figure_poses(3, kind="quadruped", seed=0)
+
+
+@pytest.fixture(scope="module")
+def analysis(figures) -> PoseAnalysis:
+    return analyze_poses([f.mesh for f in figures], jobs=2)
+
+
+def test_mean_curvature_of_spheres():
+    for r in (1.0, 2.5):
+        h = mean_curvature(icosphere(4, radius=r))
+        np.testing.assert_allclose(h, 1.0 / r, rtol=1e-3)  # cotangent formula: exact to 1e-4
+
+
+def test_lowpass_is_a_projection():
+    mesh = torus(40, 20)
+    spec = laplace_spectrum(mesh, 30)
+    f = np.random.default_rng(0).standard_normal(mesh.n_vertices)
+    g = spectral_lowpass(f, spec, 30)
+    np.testing.assert_allclose(spectral_lowpass(g, spec, 30), g, atol=1e-10)
+    np.testing.assert_allclose(spectral_lowpass(spec.eigenvectors[:, 5], spec, 10),
+                               spec.eigenvectors[:, 5], atol=1e-10)
+    with pytest.raises(ValueError, match="k_smooth"):
+        spectral_lowpass(f, spec, 31)
+
+
+def test_embedding_scale_invariant_and_absolute():
+    mesh = torus(40, 20)
+    big = Mesh.from_arrays(mesh.vertices * 4.0, mesh.faces)
+    a = spectral_embedding(laplace_spectrum(mesh, 12), 8)
+    b = spectral_embedding(laplace_spectrum(big, 12), 8)
+    np.testing.assert_allclose(np.abs(a), np.abs(b), atol=1e-6)  # Eq. (8): scale-free
+    ab = spectral_embedding(laplace_spectrum(mesh, 12), 8, absolute=True)
+    assert np.all(ab >= 0)
+    with pytest.raises(ValueError, match="compute a spectrum"):
+        spectral_embedding(laplace_spectrum(mesh, 12), 12)
+
+
+def test_correspondence_recovers_a_rigid_remesh(figures):
+    """The same pose meshed twice (different grids): the map lands on the same bone."""
+    from spectralpose.samples import articulated_figure
+
+    a = figures[0]
+    b = articulated_figure("rest", kind="quadruped", seed=11)
+    sa, sb = laplace_spectrum(a.mesh, 60), laplace_spectrum(b.mesh, 60)
+    c = spectral_correspondence(sa, sb, reference_mesh=a.mesh, pose_mesh=b.mesh)
+    err = np.linalg.norm(b.mesh.vertices[c.match] - a.mesh.vertices, axis=1)
+    mirrored = a.mesh.vertices * [1.0, -1.0, 1.0]  # the figure is left/right symmetric in y
+    err_m = np.linalg.norm(b.mesh.vertices[c.match] - mirrored, axis=1)
+    close = np.minimum(err, err_m) < 0.05 * np.sqrt(a.mesh.area)
+    assert close.mean() > 0.9, close.mean()
+    assert c.distortion < 0.5
+
+
+def test_analysis_fields_and_signal(figures, analysis):
+    n = figures[0].mesh.n_vertices
+    assert len(analysis.correspondence) == 3
+    np.testing.assert_array_equal(analysis.correspondence[0], np.arange(n))
+    for p in range(3):
+        c = analysis.correspondence[p]
+        assert c.shape == (n,) and c.dtype == np.int64
+        assert c.min() >= 0 and c.max() < figures[p].mesh.n_vertices
+    assert np.all(analysis.curvature_range >= 0)
+    np.testing.assert_allclose(
+        analysis.curvature_range, analysis.curvature_max - analysis.curvature_min
+    )
+    assert analysis.parts.shape == (n,) and set(np.unique(analysis.parts)) >= {-1, 0}
+    assert np.all(analysis.articulated == (analysis.parts == -1))
+    # ground truth articulated band of the rest figure (a wide band: 47% of the surface);
+    # measured AUC 0.69 (curvature range) and 0.59 (rigid-fit residual) with 3 poses
+    truth = figures[0].articulated
+    assert auc(analysis.curvature_range, truth) > 0.65
+    assert auc(analysis.rigidity_residual, truth) > 0.55
+    assert np.all(analysis.shape_dna_distance < 0.15)
+
+
+def test_labels_on_every_pose(figures, analysis):
+    for p in range(3):
+        lab = analysis.labels_on(p)
+        assert lab.shape == (figures[p].mesh.n_vertices,)
+        assert set(np.unique(lab)) <= set(np.unique(analysis.parts))
+
+
+def test_save_load_roundtrip(analysis, tmp_path):
+    path = analysis.save(tmp_path / "a.npz")
+    back = PoseAnalysis.load(path)
+    np.testing.assert_array_equal(back.curvature_range, analysis.curvature_range)
+    np.testing.assert_array_equal(back.parts, analysis.parts)
+    assert back.parameters == analysis.parameters and back.threshold == analysis.threshold
+    for a, b in zip(back.correspondence, analysis.correspondence, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_errors_and_different_model_warning(figures):
+    with pytest.raises(ValueError, match="at least two poses"):
+        analyze_poses([figures[0].mesh])
+    with pytest.raises(TypeError, match="spectralpose.Mesh"):
+        analyze_poses([figures[0].mesh, np.zeros((3, 3))])  # type: ignore[list-item]
+    with pytest.raises(ValueError, match="out of range"):
+        analyze_poses([figures[0].mesh, figures[1].mesh], reference=5)
+    with pytest.raises(ValueError, match="signal: unknown"):
+        analyze_poses([figures[0].mesh, figures[1].mesh], signal="x")  # type: ignore[arg-type]
+    with pytest.warns(DifferentModelWarning, match="different model"):
+        analyze_poses([figures[0].mesh, torus(60, 30)], jobs=1)
+
+
+def test_otsu_and_parts():
+    x = np.r_[np.full(100, 1.0), np.full(50, 10.0)]
+    t = otsu_threshold(x)
+    assert 1.0 < t < 10.0
+    mesh = torus(40, 20)
+    art = np.zeros(mesh.n_vertices, dtype=bool)
+    ang = np.arctan2(mesh.vertices[:, 1], mesh.vertices[:, 0])
+    art[np.abs(ang) < 0.3] = True
+    art[np.abs(np.abs(ang) - np.pi) < 0.3] = True  # two bands cut the torus in two parts
+    parts, cleaned = segment_parts(mesh, art, np.ones(mesh.n_vertices) / mesh.n_vertices)
+    assert parts.max() == 1 and np.all((parts == -1) == cleaned)
+
+
+def test_map_distortion_zero_for_identity(figures):
+    m = figures[0].mesh
+    assert map_distortion(m, m, np.arange(m.n_vertices)) == 0.0
