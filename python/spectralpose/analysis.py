@@ -31,9 +31,11 @@ log = logging.getLogger(__name__)
 Signal = Literal["rigidity_residual", "curvature_range"]
 
 #: Shape-DNA distance (area form, index-weighted, 10 values) relative to the reference's own
-#: weighted DNA norm above which two "poses" are probably different models. Measured: pose
-#: families 0.01–0.08 (Sumner, TOSCA, CraGL); horse vs cat 0.25+.
-DIFFERENT_MODEL_RTOL = 0.15
+#: weighted DNA norm above which two "poses" are probably different models. Measured: within
+#: pose families 0.016–0.086 (Sumner, TOSCA, CraGL cube/cheburashka), up to 0.19 for CraGL's
+#: stretched (skinned) open cylinder; between models 0.26 (cat vs horse) and more, except
+#: CraGL's cylinder vs cube (0.13: one bent tube and one bent box are alike spectrally).
+DIFFERENT_MODEL_RTOL = 0.22
 
 
 class DifferentModelWarning(SpectralPoseWarning):
