@@ -89,3 +89,29 @@ def test_cheburashka_leaves() -> None:
     print("end -> nearest true leaf / diagonal:", np.round(rel.min(axis=1), 3))
     assert len(skel.ends) == tips.shape[0]
     assert np.count_nonzero(rel.min(axis=0) < 0.05) == 3
+
+
+@pytest.mark.parametrize("name", ["cylinder", "cube", "cheburashka"])
+def test_joints_with_pose_analysis(name) -> None:
+    """Joints placed by the articulation signal of a PoseAnalysis of the rig's skinned poses."""
+    from spectralpose.analysis import analyze_poses
+
+    mesh, true_joints, true_bones = _load(name)
+    root = require_data(CASES[name][0])
+    folder = (root / CASES[name][0]).parent
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        poses = [load_mesh(p) for p in sorted(folder.glob("poses/*.obj"))]
+        analysis = analyze_poses([mesh, *poses], jobs=2)
+        skel = extract_skeleton(mesh)
+    base = score(skel.nodes, skel.edges, detect_joints(skel).positions, len(skel.ends),
+                 true_joints, true_bones, mesh.bbox_diagonal)
+    joints = detect_joints(skel, analysis)
+    assert joints.method == "articulation"
+    assert np.all(joints.parent[1:] >= 0) and joints.parent[0] == -1
+    s = score(skel.nodes, skel.edges, joints.positions, len(skel.ends), true_joints,
+              true_bones, mesh.bbox_diagonal)
+    print(f"{name} with analysis: {s}\n{name} skeleton-only: {base}")
+    # measured: recall rises with the articulation joints; precision/recall stay below the
+    # 0.7 target (see the closing note)
+    assert s.recall >= base.recall
