@@ -2,6 +2,17 @@
 
 from importlib.metadata import PackageNotFoundError, version
 
+from .analysis import AnalysisParameters, DifferentModelWarning, PoseAnalysis, analyze_poses
+from .correspondence import Correspondence, spectral_correspondence
+from .curvature import mean_curvature, spectral_lowpass
+from .dna import (
+    RetrievalScores,
+    retrieval_scores,
+    shape_dna,
+    shape_dna_distance,
+    shape_dna_distances,
+)
+from .embedding import spectral_embedding
 from .errors import (
     ConvergenceError,
     InvalidMeshError,
@@ -11,16 +22,9 @@ from .errors import (
     SpectralPoseWarning,
     SpectrumWarning,
 )
-from .dna import (
-    RetrievalScores,
-    retrieval_scores,
-    shape_dna,
-    shape_dna_distance,
-    shape_dna_distances,
-)
 from .io import SUPPORTED_EXTENSIONS, load_mesh, save_mesh
+from .joints import Joints, detect_joints
 from .mesh import Component, Mesh, MeshProblem, MeshReport, Topology, mesh_report
-from .spectrum import LaplaceOperator, Spectrum, laplace_spectrum
 from .skeleton import (
     Contours,
     ReebGraph,
@@ -31,7 +35,7 @@ from .skeleton import (
     iso_contours,
     reeb_graph,
 )
-from .joints import Joints, detect_joints
+from .spectrum import LaplaceOperator, Spectrum, laplace_spectrum
 
 try:
     __version__ = version("spectralpose")
@@ -39,39 +43,48 @@ except PackageNotFoundError:  # pragma: no cover - running from a source tree
     __version__ = "0+unknown"
 
 __all__ = [
+    "SUPPORTED_EXTENSIONS",
+    "AnalysisParameters",
     "Component",
     "Contours",
-    "Joints",
-    "ReebGraph",
-    "Skeleton",
-    "SkeletonError",
-    "detect_joints",
-    "draw_skeleton",
-    "extract_skeleton",
-    "iso_contours",
-    "reeb_graph",
-    "LaplaceOperator",
-    "RetrievalScores",
-    "SUPPORTED_EXTENSIONS",
-    "Spectrum",
     "ConvergenceError",
+    "Correspondence",
+    "DifferentModelWarning",
     "InvalidMeshError",
+    "Joints",
+    "LaplaceOperator",
     "Mesh",
     "MeshFileError",
     "MeshProblem",
     "MeshQualityWarning",
     "MeshReport",
+    "PoseAnalysis",
+    "ReebGraph",
+    "RetrievalScores",
+    "Skeleton",
+    "SkeletonError",
     "SpectralPoseError",
     "SpectralPoseWarning",
+    "Spectrum",
     "SpectrumWarning",
     "Topology",
     "__version__",
+    "analyze_poses",
+    "detect_joints",
+    "draw_skeleton",
+    "extract_skeleton",
+    "iso_contours",
     "laplace_spectrum",
     "load_mesh",
+    "mean_curvature",
     "mesh_report",
+    "reeb_graph",
     "retrieval_scores",
     "save_mesh",
     "shape_dna",
     "shape_dna_distance",
     "shape_dna_distances",
+    "spectral_correspondence",
+    "spectral_embedding",
+    "spectral_lowpass",
 ]

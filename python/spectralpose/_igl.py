@@ -20,7 +20,7 @@ def _prepare(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.nd
 
 
 def cotangent_stiffness(vertices: np.ndarray, faces: np.ndarray) -> sp.csr_matrix:
-    """PSD cotangent stiffness ``L = -igl.cotmatrix(V, F)`` as CSR float64 (symmetric, ``L @ 1 = 0``)."""
+    """PSD cotangent stiffness ``L = -igl.cotmatrix(V, F)``: CSR float64, symmetric, L @ 1 = 0."""
     v, f = _prepare(vertices, faces)
     c = igl.cotmatrix(v, f)
     stiffness = sp.csr_matrix(-c, dtype=np.float64)

@@ -218,7 +218,9 @@ def _prepare(mesh: Mesh, i: int) -> Mesh:
     return mesh
 
 
-def _spectrum_and_curvature(mesh: Mesh, k: int, k_smooth: int | None) -> tuple[Spectrum, np.ndarray]:
+def _spectrum_and_curvature(
+    mesh: Mesh, k: int, k_smooth: int | None
+) -> tuple[Spectrum, np.ndarray]:
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(1):
@@ -306,7 +308,9 @@ def analyze_poses(
         raise ValueError(f"reference: index {reference} out of range for {n_poses} poses")
     reference %= n_poses
     if signal not in ("rigidity_residual", "curvature_range"):
-        raise ValueError(f"signal: unknown {signal!r}; use 'rigidity_residual' or 'curvature_range'")
+        raise ValueError(
+            f"signal: unknown {signal!r}; use 'rigidity_residual' or 'curvature_range'"
+        )
     jobs = int(jobs) if jobs else min(4, os.cpu_count() or 1)
     schedules = tuple((int(k), int(st)) for k, st in schedules)
     params = AnalysisParameters(
@@ -330,7 +334,10 @@ def analyze_poses(
     dna_ref = shape_dna(ref_spec, 10, normalization="area")
     norm = shape_dna_distance(dna_ref, np.zeros_like(dna_ref))
     dna_dist = np.array(
-        [shape_dna_distance(dna_ref, shape_dna(s, 10, normalization="area")) / norm for s in spectra]
+        [
+            shape_dna_distance(dna_ref, shape_dna(s, 10, normalization="area")) / norm
+            for s in spectra
+        ]
     )
     for i in np.flatnonzero(dna_dist > DIFFERENT_MODEL_RTOL):
         warnings.warn(

@@ -145,9 +145,7 @@ def _cmd_dna(args: argparse.Namespace) -> int:
             print(f"error: {path}: {type(exc).__name__}: {exc}", file=sys.stderr)
             continue
         label = _label_for(path, labels, Path(args.labels)) if args.labels else folder_label
-        items.append(
-            _Item(path.stem, path, label, dna, mesh.n_vertices, time.perf_counter() - t0)
-        )
+        items.append(_Item(path.stem, path, label, dna, mesh.n_vertices, time.perf_counter() - t0))
     if not items:
         return 1
     names = [it.name for it in items]

@@ -43,7 +43,9 @@ __all__ = [
 KDTREE_MAX_DIM = 16
 
 
-def nearest_neighbors(queries: np.ndarray, points: np.ndarray, *, chunk: int = 2048) -> tuple[np.ndarray, np.ndarray]:
+def nearest_neighbors(
+    queries: np.ndarray, points: np.ndarray, *, chunk: int = 2048
+) -> tuple[np.ndarray, np.ndarray]:
     """Euclidean nearest neighbour of every query row among ``points`` rows.
 
     A k-d tree up to :data:`KDTREE_MAX_DIM` dimensions (exact); above, brute force with a
@@ -147,9 +149,7 @@ def _zoomout(
     return match, c, res
 
 
-def _candidate_orders(
-    reference: Spectrum, pose: Spectrum, d: int, rtol: float
-) -> list[np.ndarray]:
+def _candidate_orders(reference: Spectrum, pose: Spectrum, d: int, rtol: float) -> list[np.ndarray]:
     """Orderings of the pose's first ``d`` non-constant eigenfunctions to try against the
     reference's: the identity and every swap of neighbours whose eigenvalues (in either pose)
     lie within ``rtol`` of each other — where eigenvector switches happen (Section 3)."""

@@ -34,7 +34,9 @@ def mean_curvature(mesh: Mesh, *, operator: LaplaceOperator | None = None) -> np
     return 0.5 * np.einsum("ij,ij->i", k, vertex_normals(mesh))
 
 
-def spectral_lowpass(values: np.ndarray, spectrum: Spectrum, k_smooth: int | None = None) -> np.ndarray:
+def spectral_lowpass(
+    values: np.ndarray, spectrum: Spectrum, k_smooth: int | None = None
+) -> np.ndarray:
     """Project a per-vertex field on the first ``k_smooth`` eigenfunctions (mass inner product).
 
     ``f ↦ Σ_{i<k} ⟨f, φ_i⟩_M φ_i`` — the paper's Fig. 5 smoothing (default ``k_smooth = k``).

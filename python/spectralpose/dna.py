@@ -21,17 +21,19 @@ from .spectrum import Spectrum
 
 __all__ = [
     "RetrievalScores",
+    "retrieval_scores",
     "shape_dna",
     "shape_dna_distance",
     "shape_dna_distances",
-    "retrieval_scores",
 ]
 
 Normalization = Literal["lambda1", "area"]
 Weighting = Literal["index", "none"]
 
 
-def shape_dna(spectrum: Spectrum, n: int = 10, *, normalization: Normalization = "lambda1") -> np.ndarray:
+def shape_dna(
+    spectrum: Spectrum, n: int = 10, *, normalization: Normalization = "lambda1"
+) -> np.ndarray:
     """The first ``n`` normalized eigenvalues ``λ_0 … λ_{n-1}``.
 
     Parameters

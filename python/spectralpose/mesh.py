@@ -384,7 +384,9 @@ def _double_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return np.linalg.norm(np.cross(p1 - p0, p2 - p0), axis=1)
 
 
-def _check(vertices: object, faces: object) -> tuple[MeshReport, np.ndarray | None, np.ndarray | None]:
+def _check(
+    vertices: object, faces: object
+) -> tuple[MeshReport, np.ndarray | None, np.ndarray | None]:
     problems: list[MeshProblem] = []
     v = _as_vertex_array(vertices, problems)
     f = _as_face_array(faces, problems)

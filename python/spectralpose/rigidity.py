@@ -23,7 +23,9 @@ from .mesh import Mesh
 __all__ = ["otsu_threshold", "rigid_fit_residuals", "segment_parts"]
 
 
-def otsu_threshold(values: np.ndarray, *, weights: np.ndarray | None = None, bins: int = 256) -> float:
+def otsu_threshold(
+    values: np.ndarray, *, weights: np.ndarray | None = None, bins: int = 256
+) -> float:
     """Two-class split of a distribution maximizing the between-class variance (Otsu 1979).
 
     Computed on ``log1p(values / median)`` so heavy right tails do not dominate; ``weights``
@@ -61,9 +63,7 @@ def _neighbourhoods(mesh: Mesh, size: int) -> np.ndarray:
     return np.where(ok, idx, idx[:, :1])
 
 
-def rigid_fit_residuals(
-    reference: Mesh, poses: list[np.ndarray], *, size: int = 24
-) -> np.ndarray:
+def rigid_fit_residuals(reference: Mesh, poses: list[np.ndarray], *, size: int = 24) -> np.ndarray:
     """Per-vertex non-rigidity: max over poses of the relative Kabsch residual of a neighbourhood.
 
     Parameters

@@ -262,7 +262,9 @@ class LaplaceOperator:
         n = self.n_vertices
         k = _check_k(k, n)
         if not (0 < tol < 1e-2):
-            raise ValueError(f"tol: must lie in (0, 1e-2) (got {tol}); the default is {DEFAULT_TOL}")
+            raise ValueError(
+                f"tol: must lie in (0, 1e-2) (got {tol}); the default is {DEFAULT_TOL}"
+            )
         fac = self._factorization()
         t0 = time.perf_counter()
         sqrt_m = np.sqrt(self.mass)
@@ -504,7 +506,13 @@ def _block_krylov_schur(
         coupling = h[m : m + b, :m]  # residual block's coupling to the basis
         resid = np.linalg.norm(coupling @ s[:, :k], axis=0)
         converged = resid <= tol * np.abs(theta[:k])
-        log.debug("restart %d: %d/%d converged %s", restarts, int(converged.sum()), k, np.array2string(resid / np.abs(theta[:k]), precision=1))
+        log.debug(
+            "restart %d: %d/%d converged %s",
+            restarts,
+            int(converged.sum()),
+            k,
+            np.array2string(resid / np.abs(theta[:k]), precision=1),
+        )
         if np.all(converged):
             break
         if restarts >= max_restarts:

@@ -36,7 +36,7 @@ def load(path: Path) -> Mesh:
 
 
 def mirror_map(mesh: Mesh) -> np.ndarray:
-    """Left/right mirror of each vertex: reflection in the best principal plane (evaluation only)."""
+    """Left/right mirror of each vertex: reflection in the best principal plane (for evaluation)."""
     v = mesh.vertices - mesh.vertices.mean(axis=0)
     _, _, vt = np.linalg.svd(v, full_matrices=False)
     best = None
@@ -89,9 +89,11 @@ def test_sumner_horse_correspondence_and_oracle_spearman():
     a, truth = sumner("horse")
     fig = correspondence_figures(a, truth)
     rho = spearmanr(a.curvature_range, oracle_range(a))[0]
-    print(f"\nsumner horse: within 0.05√A either {np.round(fig['either'], 3)} "
-          f"mean {fig['either'].mean():.3f}; direct {fig['direct'].mean():.3f} mirror "
-          f"{fig['mirror'].mean():.3f}; Spearman vs oracle range {rho:.3f}; {a.timings}")
+    print(
+        f"\nsumner horse: within 0.05√A either {np.round(fig['either'], 3)} "
+        f"mean {fig['either'].mean():.3f}; direct {fig['direct'].mean():.3f} mirror "
+        f"{fig['mirror'].mean():.3f}; Spearman vs oracle range {rho:.3f}; {a.timings}"
+    )
     assert fig["either"].mean() >= 0.80  # issue target
     assert fig["either"].min() >= 0.6
     assert rho >= 0.7  # issue target; measured 0.75
@@ -101,8 +103,10 @@ def test_sumner_cat_correspondence():
     a, truth = sumner("cat")
     fig = correspondence_figures(a, truth)
     rho = spearmanr(a.curvature_range, oracle_range(a))[0]
-    print(f"\nsumner cat: within 0.05√A either {np.round(fig['either'], 3)} "
-          f"mean {fig['either'].mean():.3f}; Spearman vs oracle range {rho:.3f}")
+    print(
+        f"\nsumner cat: within 0.05√A either {np.round(fig['either'], 3)} "
+        f"mean {fig['either'].mean():.3f}; Spearman vs oracle range {rho:.3f}"
+    )
     # measured 0.88 (one pose, cat-04, at 0.28) and Spearman 0.36: below the 0.7 target
     assert fig["either"].mean() >= 0.8
     assert rho >= 0.3
@@ -117,8 +121,10 @@ def test_sumner_horse_retriangulated_poses():
     rho_a = spearmanr(a.curvature_range, oracle_range(a))[0]
     # the oracle for the decimated run: the original meshes' curvature (true correspondence)
     rho_d = spearmanr(d.curvature_range, oracle_range(a))[0]
-    print(f"\nhorse decimated: either {fig_d['either'].mean():.3f} (was "
-          f"{fig_a['either'].mean():.3f}); Spearman {rho_d:.3f} (was {rho_a:.3f})")
+    print(
+        f"\nhorse decimated: either {fig_d['either'].mean():.3f} (was "
+        f"{fig_a['either'].mean():.3f}); Spearman {rho_d:.3f} (was {rho_a:.3f})"
+    )
     # measured: correspondence 0.965 vs 0.974 (target: within 0.1, met); Spearman 0.53 vs
     # 0.75 — a drop of 0.22, beyond the 0.1 target: the decimated poses' own curvature differs
     assert fig_d["either"].mean() >= fig_a["either"].mean() - 0.1
@@ -145,9 +151,11 @@ def test_cragl_articulated_auc(name):
     a = analyze_poses(meshes, jobs=2)
     fig = correspondence_figures(a, [m.vertices for m in meshes])
     a_range, a_resid = auc(a.curvature_range, label), auc(a.rigidity_residual, label)
-    print(f"\n{name}: AUC curvature_range {a_range:.3f} rigidity_residual {a_resid:.3f} "
-          f"oracle range {auc(oracle_range(a), label):.3f}; correspondence either "
-          f"{np.round(fig['either'], 3)}")
+    print(
+        f"\n{name}: AUC curvature_range {a_range:.3f} rigidity_residual {a_resid:.3f} "
+        f"oracle range {auc(oracle_range(a), label):.3f}; correspondence either "
+        f"{np.round(fig['either'], 3)}"
+    )
     floor_range, floor_resid = CRAGL_FLOORS[name]
     assert a_range >= floor_range
     assert a_resid >= floor_resid

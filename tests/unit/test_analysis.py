@@ -43,8 +43,9 @@ def test_lowpass_is_a_projection():
     f = np.random.default_rng(0).standard_normal(mesh.n_vertices)
     g = spectral_lowpass(f, spec, 30)
     np.testing.assert_allclose(spectral_lowpass(g, spec, 30), g, atol=1e-10)
-    np.testing.assert_allclose(spectral_lowpass(spec.eigenvectors[:, 5], spec, 10),
-                               spec.eigenvectors[:, 5], atol=1e-10)
+    np.testing.assert_allclose(
+        spectral_lowpass(spec.eigenvectors[:, 5], spec, 10), spec.eigenvectors[:, 5], atol=1e-10
+    )
     with pytest.raises(ValueError, match="k_smooth"):
         spectral_lowpass(f, spec, 31)
 
@@ -119,7 +120,7 @@ def test_save_load_roundtrip(analysis, tmp_path):
 def test_errors_and_different_model_warning(figures):
     with pytest.raises(ValueError, match="at least two poses"):
         analyze_poses([figures[0].mesh])
-    with pytest.raises(TypeError, match="spectralpose.Mesh"):
+    with pytest.raises(TypeError, match=r"spectralpose\.Mesh"):
         analyze_poses([figures[0].mesh, np.zeros((3, 3))])  # type: ignore[list-item]
     with pytest.raises(ValueError, match="out of range"):
         analyze_poses([figures[0].mesh, figures[1].mesh], reference=5)

@@ -84,8 +84,10 @@ def run_cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
 
 
 def test_cli_dna_folder_with_labels_and_bad_file(tmp_path):
-    for label, meshes in {"sphere": [icosphere(3), icosphere(4)], "torus": [torus(30, 15),
-                                                                            torus(36, 18)]}.items():
+    for label, meshes in {
+        "sphere": [icosphere(3), icosphere(4)],
+        "torus": [torus(30, 15), torus(36, 18)],
+    }.items():
         (tmp_path / label).mkdir()
         for i, m in enumerate(meshes):
             save_mesh(tmp_path / label / f"{label}{i}.off", m)

@@ -187,7 +187,7 @@ def test_k_errors(blob_mesh):
         laplace_spectrum(blob_mesh, 3, method="lanczos")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="tol"):
         laplace_spectrum(blob_mesh, 3, tol=0.5)
-    with pytest.raises(TypeError, match="spectralpose.Mesh"):
+    with pytest.raises(TypeError, match=r"spectralpose\.Mesh"):
         laplace_spectrum(np.zeros((3, 3)), 3)  # type: ignore[arg-type]
 
 
