@@ -313,15 +313,12 @@ class LaplaceOperator:
                 f"method: unknown solver {method!r}; use 'krylov-schur' (default) or 'arpack'"
             )
         x = inv_sqrt_m[:, None] * y
-        # Rayleigh–Ritz on the original pencil: optimal values inside the converged subspace.
-        # Deflated kernel vectors (exact, λ = 0) stay out of it.
+        # Rayleigh quotients on the original pencil (xᵀMx = 1): for converged Ritz vectors the
+        # error is the squared residual, below 1e-16 relative. (A full Rayleigh–Ritz here cost
+        # 9% of the time at 100k vertices, k = 130, for no measurable gain.)
         nz = stats.get("deflated", 0)
-        xr = x[:, nz:]
-        h = xr.T @ (self.stiffness @ xr)
-        g = xr.T @ (self.mass[:, None] * xr)
-        lam_r, rot = sla.eigh(0.5 * (h + h.T), 0.5 * (g + g.T))
-        lam = np.concatenate([np.zeros(nz), lam_r])
-        x = np.hstack([x[:, :nz], xr @ rot])
+        lam = np.einsum("ij,ij->j", x, self.stiffness @ x)
+        lam[:nz] = 0.0  # deflated kernel vectors are exact
         order = np.argsort(lam, kind="stable")[:k]  # k < number of components: keep k
         lam, x = lam[order], x[:, order]
         x *= canonical_signs(x)
@@ -377,7 +374,7 @@ DENSE_MAX_VERTICES = 1200
 
 def _krylov_sizes(n: int, k: int, b: int) -> tuple[int, int]:
     """Maximum basis size and number of Ritz vectors kept at a restart."""
-    m_max = int(min(n - 1, max(int(2.5 * k) + 2 * b, k + 6 * b)))
+    m_max = int(min(n - 1, max(int(2.5 * k) + 2 * b, k + 10 * b)))
     m_max -= m_max % b
     keep = min(k + max(b, int(0.3 * k)), m_max - 2 * b)
     return m_max, keep
@@ -388,12 +385,16 @@ def _fits_krylov(n: int, k: int, b: int) -> bool:
 
 
 def _default_block(k: int) -> int:
-    """Block size ≈ k/8 clipped to [4, 8].
+    """Block size ≈ k/8 clipped to [4, 8] (2 below k = 16).
 
     Measured at 111k vertices, k = 130: b = 8 needs 480 solves, b = 16 736, b = 24 888; a
     multi-RHS CHOLMOD solve costs ~4.3 ms per right-hand side at b = 8 against 10.7 ms alone,
     and every block step streams the whole basis through memory, so b = 8 is the sweet spot.
+    Below k = 16, b = 2 (k = 10 at 28k vertices: 44 solves and 96 ms against 80 and 192 ms
+    with b = 4): few wanted pairs gain more from a long Krylov sequence than from blocking.
     """
+    if k < 16:
+        return 2
     return int(np.clip(k // 8, 4, 8))
 
 
@@ -479,7 +480,20 @@ def _block_krylov_schur(
     restarts = 0
     theta = np.empty(0)
     s = np.empty((0, 0))
+    def ritz() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        hm = h[:m, :m]
+        th, sv = np.linalg.eigh(0.5 * (hm + hm.T))
+        th, sv = th[::-1], sv[:, ::-1]
+        cpl = h[m : m + b, :m]  # residual block's coupling to the basis
+        res = np.linalg.norm(cpl @ sv[:, :k], axis=0)
+        return th, sv, cpl, res <= tol * np.abs(th[:k])
+
+    # check convergence every ~32 new vectors once the basis can hold the wanted pairs, so a
+    # run stops as soon as it converges instead of filling the basis first
+    check_every = max(1, 32 // b)
     while True:
+        done = False
+        steps = 0
         while m + b <= m_max:
             blk = slice(m, m + b)
             w = apply_t(q[:, blk])
@@ -500,19 +514,15 @@ def _block_krylov_schur(
             h[m + b : m + 2 * b, blk] = r
             h[blk, m + b : m + 2 * b] = r.T
             m += b
-        hm = h[:m, :m]
-        theta, s = np.linalg.eigh(0.5 * (hm + hm.T))
-        theta, s = theta[::-1], s[:, ::-1]
-        coupling = h[m : m + b, :m]  # residual block's coupling to the basis
-        resid = np.linalg.norm(coupling @ s[:, :k], axis=0)
-        converged = resid <= tol * np.abs(theta[:k])
-        log.debug(
-            "restart %d: %d/%d converged %s",
-            restarts,
-            int(converged.sum()),
-            k,
-            np.array2string(resid / np.abs(theta[:k]), precision=1),
-        )
+            steps += 1
+            if m >= keep + 2 * b and m + b <= m_max and steps % check_every == 0:
+                theta, s, coupling, converged = ritz()
+                if np.all(converged):
+                    done = True
+                    break
+        if not done:
+            theta, s, coupling, converged = ritz()
+        log.debug("restart %d: %d/%d converged", restarts, int(converged.sum()), k)
         if np.all(converged):
             break
         if restarts >= max_restarts:
