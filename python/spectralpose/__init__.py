@@ -24,6 +24,14 @@ from .errors import (
 )
 from .io import SUPPORTED_EXTENSIONS, load_mesh, save_mesh
 from .joints import Joints, detect_joints
+from .render import (
+    part_colors,
+    render_analysis,
+    render_parts,
+    render_scalar,
+    save_colored_ply,
+    vertex_colors,
+)
 from .mesh import Component, Mesh, MeshProblem, MeshReport, Topology, mesh_report
 from .skeleton import (
     Contours,
@@ -77,6 +85,12 @@ __all__ = [
     "laplace_spectrum",
     "load_mesh",
     "mean_curvature",
+    "part_colors",
+    "render_analysis",
+    "render_parts",
+    "render_scalar",
+    "save_colored_ply",
+    "vertex_colors",
     "mesh_report",
     "reeb_graph",
     "retrieval_scores",
