@@ -16,7 +16,13 @@ from typing import Literal
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .correspondence import DEFAULT_SCHEDULES, Correspondence, spectral_correspondence
+from .correspondence import (
+    DEFAULT_SCHEDULES,
+    Correspondence,
+    intrinsic_symmetry,
+    map_orientation,
+    spectral_correspondence,
+)
 from .curvature import mean_curvature, spectral_lowpass
 from .dna import shape_dna, shape_dna_distance
 from .errors import MeshQualityWarning, SpectralPoseWarning
@@ -36,6 +42,10 @@ Signal = Literal["rigidity_residual", "curvature_range"]
 #: stretched (skinned) open cylinder; between models 0.26 (cat vs horse) and more, except
 #: CraGL's cylinder vs cube (0.13: one bent tube and one bent box are alike spectrally).
 DIFFERENT_MODEL_RTOL = 0.22
+
+#: A pose's map counts as mirrored when its orientation (area-weighted, +1 direct, −1 mirror)
+#: is below this; maps in between are partly mirrored and composing them would break the rest.
+MIRRORED_BELOW = -0.5
 
 
 class DifferentModelWarning(SpectralPoseWarning):
@@ -83,6 +93,10 @@ class PoseAnalysis:
         The threshold applied to ``parameters.signal`` (Otsu's split unless given).
     shape_dna_distance : (N,) float64 ndarray
         Relative Shape-DNA distance of each pose to the reference.
+    orientation : (N,) float64 ndarray
+        :func:`~spectralpose.correspondence.map_orientation` of each pose's map (+1 direct,
+        −1 mirrored; mirrored maps are composed with the reference's intrinsic symmetry when
+        one is found).
     timings : dict of str to float
         Seconds per stage.
     """
@@ -98,6 +112,7 @@ class PoseAnalysis:
     parts: np.ndarray
     threshold: float
     shape_dna_distance: np.ndarray
+    orientation: np.ndarray
     parameters: AnalysisParameters = field(default_factory=AnalysisParameters)
     timings: dict = field(default_factory=dict)
 
@@ -153,6 +168,7 @@ class PoseAnalysis:
             "articulated",
             "parts",
             "shape_dna_distance",
+            "orientation",
         ):
             arrays[name] = getattr(self, name)
         meta = {
@@ -191,6 +207,7 @@ class PoseAnalysis:
                 parts=d["parts"],
                 threshold=float(meta["threshold"]),
                 shape_dna_distance=d["shape_dna_distance"],
+                orientation=d["orientation"],
                 parameters=AnalysisParameters(
                     **{
                         **meta["parameters"],
@@ -241,6 +258,12 @@ def _match(
         return spectral_correspondence(
             reference, pose, reference_mesh=ref_mesh, pose_mesh=pose_mesh, schedules=schedules
         )
+
+
+def threadpool_limits_1():
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(1)
 
 
 def _map(fn, args: list[tuple], jobs: int) -> list:
@@ -359,6 +382,20 @@ def analyze_poses(
     correspondence[reference] = np.arange(poses[reference].n_vertices, dtype=np.int64)
     for p, c in zip(others, matched, strict=True):
         correspondence[p] = c.match
+    # Mirror images: an intrinsically symmetric model may be matched to its mirror image,
+    # which moves every per-vertex signal to the other side of an asymmetric pose. Detect
+    # orientation-reversing maps and compose them with the reference's own symmetry.
+    orientation = np.ones(n_poses)
+    for p in others:
+        orientation[p] = map_orientation(poses[reference], poses[p], correspondence[p])
+    mirrored = [p for p in others if orientation[p] < MIRRORED_BELOW]
+    if mirrored:
+        with threadpool_limits_1():
+            sym = intrinsic_symmetry(ref_spec, poses[reference])
+        if sym is not None:
+            for p in mirrored:
+                correspondence[p] = correspondence[p][sym]
+                orientation[p] = map_orientation(poses[reference], poses[p], correspondence[p])
     timings["correspondence"] = time.perf_counter() - t1
 
     t2 = time.perf_counter()
@@ -388,6 +425,7 @@ def analyze_poses(
         parts=parts,
         threshold=thr,
         shape_dna_distance=dna_dist,
+        orientation=orientation,
         parameters=params,
         timings=timings,
     )

@@ -33,7 +33,10 @@ from .spectrum import Spectrum
 __all__ = [
     "Correspondence",
     "align_eigenfunctions",
+    "intrinsic_symmetry",
+    "mirror_symmetry",
     "map_distortion",
+    "map_orientation",
     "nearest_neighbors",
     "spectral_correspondence",
 ]
@@ -197,6 +200,68 @@ def map_distortion(reference_mesh: Mesh, pose_mesh: Mesh, match: np.ndarray) -> 
     return float(np.mean(np.abs(mapped - length)) / np.mean(length))
 
 
+def map_orientation(reference_mesh: Mesh, pose_mesh: Mesh, match: np.ndarray) -> float:
+    """+1 for an orientation-preserving point map, −1 for a mirror image (area-weighted mean).
+
+    For each reference face, the sign of the matched triangle's normal against the pose's
+    vertex normal at the first matched corner; collapsed matched triangles count zero.
+    Intrinsic symmetries (left/right) map a surface onto itself *reversing* orientation, so
+    this tells a mirrored map from a direct one without any registration.
+    """
+    from .curvature import vertex_normals
+
+    f = reference_mesh.faces
+    y = pose_mesh.vertices[match[f]]  # (m, 3, 3)
+    n = np.cross(y[:, 1] - y[:, 0], y[:, 2] - y[:, 0])
+    ref_normals = vertex_normals(pose_mesh)[match[f[:, 0]]]
+    s = np.sign(np.einsum("ij,ij->i", n, ref_normals))
+    w = reference_mesh.face_areas
+    return float(np.sum(s * w) / np.sum(w))
+
+
+def mirror_symmetry(mesh: Mesh, *, rtol: float = 0.02) -> np.ndarray | None:
+    """Self-map of a mesh reflected in its best principal plane, or None if it is not symmetric.
+
+    Works on one mesh in its own frame (no registration between poses): the three planes
+    through the centroid normal to the principal axes are tried, and the best is kept when the
+    mean distance from reflected vertices to the nearest vertex is below ``rtol · √area``.
+
+    Returns
+    -------
+    (n,) int64 ndarray or None
+    """
+    v = mesh.vertices - mesh.vertices.mean(axis=0)
+    _, _, vt = np.linalg.svd(v, full_matrices=False)
+    tree = cKDTree(v)
+    best: tuple[float, np.ndarray] | None = None
+    for axis in range(3):
+        reflected = v - 2.0 * np.outer(v @ vt[axis], vt[axis])
+        d, idx = tree.query(reflected)
+        if best is None or d.mean() < best[0]:
+            best = (float(d.mean()), idx.astype(np.int64))
+    assert best is not None
+    return best[1] if best[0] < rtol * np.sqrt(mesh.area) else None
+
+
+def intrinsic_symmetry(spectrum: Spectrum, mesh: Mesh) -> np.ndarray | None:
+    """The orientation-reversing self-map of a (left/right) symmetric surface, or None.
+
+    First the reflection in a principal plane (:func:`mirror_symmetry`: exact for a rest pose
+    modelled symmetric); otherwise :func:`spectral_correspondence` of the surface to itself
+    without the identity, kept when it reverses orientation (``map_orientation < -0.5``) with a
+    map distortion below 0.5. Returns the (n,) int64 map or None.
+    """
+    sym = mirror_symmetry(mesh)
+    if sym is not None and map_orientation(mesh, mesh, sym) < -0.5:
+        return sym
+    c = spectral_correspondence(
+        spectrum, spectrum, reference_mesh=mesh, pose_mesh=mesh, exclude_identity=True
+    )
+    if map_orientation(mesh, mesh, c.match) < -0.5 and c.distortion < 0.5:
+        return c.match
+    return None
+
+
 #: Refinement schedules tried after the sign search, as (k_final, step). Measured: (60, 4) is
 #: best on Sumner's (near-isometric) horse poses, (40, 2) on CraGL's skinned (stretching)
 #: cheburashka poses, where high frequencies do not transfer; the map distortion picks.
@@ -215,6 +280,7 @@ def spectral_correspondence(
     n_probe: int = 1000,
     full_iterations: int = 3,
     switch_rtol: float = 0.1,
+    exclude_identity: bool = False,
 ) -> Correspondence:
     """Point map from the reference pose to another pose without registration.
 
@@ -234,6 +300,9 @@ def spectral_correspondence(
         Area-weighted vertex samples for the refinement and the sign search; the last
         ``full_iterations`` passes run at full resolution. Measured on Sumner's horse: 2000
         refinement samples leave 74–89% of vertices within 0.05·√area, 5000 give 97%.
+    exclude_identity : bool
+        Skip the identity order with all signs positive: with ``pose`` = ``reference`` this
+        finds the shape's intrinsic self-symmetry (see :func:`intrinsic_symmetry`).
 
     Returns
     -------
@@ -263,6 +332,8 @@ def spectral_correspondence(
         cols = np.concatenate([[0], 1 + order])
         for bits in itertools.product((1.0, -1.0), repeat=d_init):
             signs = np.array((1.0, *bits))  # the constant function keeps its sign
+            if exclude_identity and np.all(signs > 0) and np.array_equal(cols, np.arange(k0)):
+                continue
             init, _ = nearest_neighbors(phi_r[r1, :k0], phi_p[p1][:, cols] * signs)
             _, _, res = _zoomout(phi_r[r1], phi_p[p1], weights(r1), init, ks_probe)
             if best is None or res < best[0]:
