@@ -26,7 +26,8 @@ add_library(spectralpose_kernels STATIC
   cpp/src/shrink.cpp
   cpp/src/reeb.cpp)
 target_include_directories(spectralpose_kernels PUBLIC cpp/include)
-target_link_libraries(spectralpose_kernels PUBLIC OpenMeshCore)
+find_package(Threads REQUIRED)  # shrinking traces the vertices of a round in parallel
+target_link_libraries(spectralpose_kernels PUBLIC OpenMeshCore Threads::Threads)
 set_target_properties(spectralpose_kernels PROPERTIES POSITION_INDEPENDENT_CODE ON)
 if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
   target_compile_options(spectralpose_kernels PRIVATE -Wall -Wextra)

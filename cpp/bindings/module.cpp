@@ -5,6 +5,7 @@
 
 #include <OpenMesh/Core/System/omstream.hh>
 #include <algorithm>
+#include <cmath>
 #include <stdexcept>
 
 #include "spectralpose/skeleton.hpp"
@@ -69,22 +70,7 @@ py::array_t<T> to_array(const std::vector<T>& v, std::int64_t cols = 0) {
   return out;
 }
 
-py::dict iso_contours(const Vertices& vertices, const Faces& faces, const Field& field,
-                      double level) {
-  check_shape(vertices, "vertices");
-  check_shape(faces, "faces");
-  check_field_shape(field);
-  const std::int64_t n = vertices.shape(0), m = faces.shape(0);
-  const double* v = vertices.data();
-  const std::int64_t* f = faces.data();
-  const double* s = field.data();
-  const std::int64_t ns = field.shape(0);
-  spectralpose::Contours c;
-  {
-    py::gil_scoped_release release;
-    spectralpose::check_field(s, ns, n);
-    c = spectralpose::iso_contours(v, n, f, m, s, level);
-  }
+py::dict contours_dict(const spectralpose::Contours& c) {
   std::vector<std::int64_t> edges(2 * c.t.size());
   for (std::size_t k = 0; k < c.t.size(); ++k) {
     edges[2 * k] = c.edge_a[k];
@@ -102,8 +88,27 @@ py::dict iso_contours(const Vertices& vertices, const Faces& faces, const Field&
   return d;
 }
 
+py::dict iso_contours(const Vertices& vertices, const Faces& faces, const Field& field,
+                      double level) {
+  check_shape(vertices, "vertices");
+  check_shape(faces, "faces");
+  check_field_shape(field);
+  const std::int64_t n = vertices.shape(0), m = faces.shape(0);
+  const double* v = vertices.data();
+  const std::int64_t* f = faces.data();
+  const double* s = field.data();
+  const std::int64_t ns = field.shape(0);
+  spectralpose::Contours c;
+  {
+    py::gil_scoped_release release;
+    spectralpose::check_field(s, ns, n);
+    c = spectralpose::iso_contours(v, n, f, m, s, level);
+  }
+  return contours_dict(c);
+}
+
 py::array_t<double> shrink(const Vertices& vertices, const Faces& faces, const Field& field,
-                           std::int64_t iterations) {
+                           std::int64_t iterations, int threads) {
   check_shape(vertices, "vertices");
   check_shape(faces, "faces");
   check_field_shape(field);
@@ -116,10 +121,12 @@ py::array_t<double> shrink(const Vertices& vertices, const Faces& faces, const F
   {
     py::gil_scoped_release release;
     spectralpose::check_field(s, ns, n);
-    out = spectralpose::shrink(v, n, f, m, s, iterations);
+    out = spectralpose::shrink(v, n, f, m, s, iterations, threads);
   }
   return to_array(out, 3);
 }
+
+py::dict reeb_dict(const spectralpose::Reeb& r);
 
 py::dict reeb_graph(const Vertices& vertices, const Faces& faces, const Field& field) {
   check_shape(vertices, "vertices");
@@ -136,6 +143,10 @@ py::dict reeb_graph(const Vertices& vertices, const Faces& faces, const Field& f
     spectralpose::check_field(s, ns, n);
     r = spectralpose::reeb_graph(v, n, f, m, s);
   }
+  return reeb_dict(r);
+}
+
+py::dict reeb_dict(const spectralpose::Reeb& r) {
   std::vector<std::int64_t> arcs(2 * r.arc_lo.size());
   for (std::size_t a = 0; a < r.arc_lo.size(); ++a) {
     arcs[2 * a] = r.arc_lo[a];
@@ -152,6 +163,94 @@ py::dict reeb_graph(const Vertices& vertices, const Faces& faces, const Field& f
   return d;
 }
 
+// The half-edge arrays of one mesh, built once (OpenMesh) and reused by every kernel call: a
+// stateful object because that precomputation dominates a single contour (~4 ms of 4.3 ms at
+// 10k vertices). Holds a copy of the vertex positions.
+class HalfedgeMesh {
+ public:
+  HalfedgeMesh(const Vertices& vertices, const Faces& faces) {
+    check_shape(vertices, "vertices");
+    check_shape(faces, "faces");
+    const std::int64_t n = vertices.shape(0), m = faces.shape(0);
+    const double* v = vertices.data();
+    const std::int64_t* f = faces.data();
+    py::gil_scoped_release release;
+    he_ = spectralpose::make_halfedges(v, n, f, m);
+    vertices_.assign(v, v + 3 * n);
+  }
+  std::int64_t n_vertices() const { return he_.n_vertices; }
+  // (k, 2) int64 boundary edges (from, to), following the boundary
+  py::array_t<std::int64_t> boundary_edges() const {
+    std::vector<std::int64_t> out;
+    for (std::int64_t h = 0; h < he_.n_halfedges(); ++h) {
+      if (he_.face[h] >= 0) continue;
+      out.push_back(he_.to[h ^ 1]);
+      out.push_back(he_.to[h]);
+    }
+    py::array_t<std::int64_t> a({static_cast<py::ssize_t>(out.size() / 2), py::ssize_t{2}});
+    std::copy(out.begin(), out.end(), a.mutable_data());
+    return a;
+  }
+  std::int64_t n_faces() const { return he_.n_faces; }
+
+  py::dict iso_contours(const Field& field, double level) const {
+    const double* s = check(field);
+    spectralpose::Contours c;
+    {
+      py::gil_scoped_release release;
+      c = spectralpose::iso_contours(he_, vertices_.data(), s, level);
+    }
+    return contours_dict(c);
+  }
+  py::list iso_contours_levels(const Field& field, const Field& levels) const {
+    const double* s = check(field);
+    if (levels.ndim() != 1) throw std::invalid_argument("levels: expected shape (k,)");
+    const double* l = levels.data();
+    const std::int64_t k = levels.shape(0);
+    for (std::int64_t i = 0; i < k; ++i) {
+      if (!std::isfinite(l[i])) throw std::invalid_argument("levels: must be finite");
+    }
+    std::vector<spectralpose::Contours> cs(static_cast<std::size_t>(k));
+    {
+      py::gil_scoped_release release;
+      for (std::int64_t i = 0; i < k; ++i) {
+        cs[i] = spectralpose::iso_contours(he_, vertices_.data(), s, l[i]);
+      }
+    }
+    py::list out;
+    for (const auto& c : cs) out.append(contours_dict(c));
+    return out;
+  }
+  py::array_t<double> shrink(const Field& field, std::int64_t iterations, int threads) const {
+    const double* s = check(field);
+    std::vector<double> out;
+    {
+      py::gil_scoped_release release;
+      out = spectralpose::shrink(he_, vertices_.data(), s, iterations, threads);
+    }
+    return to_array(out, 3);
+  }
+  py::dict reeb_graph(const Field& field) const {
+    const double* s = check(field);
+    spectralpose::Reeb r;
+    {
+      py::gil_scoped_release release;
+      r = spectralpose::reeb_graph(he_, s);
+    }
+    return reeb_dict(r);
+  }
+
+ private:
+  const double* check(const Field& field) const {
+    check_field_shape(field);
+    const double* s = field.data();
+    spectralpose::check_field(s, field.shape(0), he_.n_vertices);
+    return s;
+  }
+  spectralpose::Halfedges he_;
+  std::vector<double> vertices_;
+};
+
 }  // namespace
 
 PYBIND11_MODULE(_core, m) {
@@ -165,9 +264,23 @@ PYBIND11_MODULE(_core, m) {
   m.def("iso_contours", &iso_contours, py::arg("vertices"), py::arg("faces"), py::arg("field"),
         py::arg("level"), "Iso-contour polylines of a per-vertex field at one level (raw dict).");
   m.def("shrink", &shrink, py::arg("vertices"), py::arg("faces"), py::arg("field"),
-        py::arg("iterations"), "Iso-contour shrinking (paper Section 6.1): (n, 3) positions.");
+        py::arg("iterations"), py::arg("threads") = 1,
+        "Iso-contour shrinking (paper Section 6.1): (n, 3) positions.");
   m.def("reeb_graph", &reeb_graph, py::arg("vertices"), py::arg("faces"), py::arg("field"),
         "Reeb graph of a per-vertex field (raw dict of nodes, arcs, vertex maps).");
+  py::class_<HalfedgeMesh>(m, "HalfedgeMesh",
+                           "Half-edge arrays of one mesh built once (OpenMesh), reused by the "
+                           "skeleton kernels.")
+      .def(py::init<const Vertices&, const Faces&>(), py::arg("vertices"), py::arg("faces"))
+      .def_property_readonly("n_vertices", &HalfedgeMesh::n_vertices)
+      .def_property_readonly("n_faces", &HalfedgeMesh::n_faces)
+      .def("boundary_edges", &HalfedgeMesh::boundary_edges)
+      .def("iso_contours", &HalfedgeMesh::iso_contours, py::arg("field"), py::arg("level"))
+      .def("iso_contours_levels", &HalfedgeMesh::iso_contours_levels, py::arg("field"),
+           py::arg("levels"))
+      .def("shrink", &HalfedgeMesh::shrink, py::arg("field"), py::arg("iterations"),
+           py::arg("threads") = 1)
+      .def("reeb_graph", &HalfedgeMesh::reeb_graph, py::arg("field"));
 #ifdef SPECTRALPOSE_VERSION
   m.attr("__version__") = SPECTRALPOSE_VERSION;
 #endif

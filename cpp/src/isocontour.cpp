@@ -12,7 +12,13 @@ namespace spectralpose {
 Contours iso_contours(const double* vertices, std::int64_t n, const std::int64_t* faces,
                       std::int64_t m, const double* field, double level) {
   if (!std::isfinite(level)) throw std::invalid_argument("level: must be finite");
-  const Halfedges he = make_halfedges(vertices, n, faces, m);
+  return iso_contours(make_halfedges(vertices, n, faces, m), vertices, field, level);
+}
+
+Contours iso_contours(const Halfedges& he, const double* vertices, const double* field,
+                      double level) {
+  if (!std::isfinite(level)) throw std::invalid_argument("level: must be finite");
+  const std::int64_t n = he.n_vertices;
   const std::int64_t nh = he.n_halfedges();
   std::vector<char> above(static_cast<std::size_t>(n));
   for (std::int64_t v = 0; v < n; ++v) above[v] = field[v] >= level ? 1 : 0;

@@ -49,7 +49,11 @@ struct UnionFind {
 
 Reeb reeb_graph(const double* vertices, std::int64_t n, const std::int64_t* faces, std::int64_t m,
                 const double* field) {
-  const Halfedges he = make_halfedges(vertices, n, faces, m);
+  return reeb_graph(make_halfedges(vertices, n, faces, m), field);
+}
+
+Reeb reeb_graph(const Halfedges& he, const double* field) {
+  const std::int64_t n = he.n_vertices;
   const double* f = field;
   std::vector<std::int64_t> order(static_cast<std::size_t>(n)), rank(static_cast<std::size_t>(n));
   std::iota(order.begin(), order.end(), 0);

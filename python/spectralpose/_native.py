@@ -2,12 +2,20 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from . import _core
 from .mesh import Topology
 
-__all__ = ["iso_contours_native", "reeb_graph_native", "shrink_native", "topology_native"]
+__all__ = [
+    "halfedge_mesh_native",
+    "iso_contours_native",
+    "reeb_graph_native",
+    "shrink_native",
+    "topology_native",
+]
 
 
 def topology_native(vertices: np.ndarray, faces: np.ndarray) -> Topology:
@@ -44,6 +52,16 @@ def reeb_graph_native(
 ) -> dict[str, np.ndarray | int]:
     """Raw Reeb graph pieces from the C++ kernel (see :mod:`spectralpose.skeleton.reeb`)."""
     return dict(_core.reeb_graph(*_prepare(vertices, faces, field)))
+
+
+def halfedge_mesh_native(vertices: np.ndarray, faces: np.ndarray) -> Any:
+    """The C++ half-edge arrays of a mesh (built once by OpenMesh), whose ``iso_contours``,
+    ``iso_contours_levels``, ``shrink`` and ``reeb_graph`` methods take a contiguous float64
+    field and return the same raw pieces as the functions above."""
+    return _core.HalfedgeMesh(
+        np.ascontiguousarray(vertices, dtype=np.float64),
+        np.ascontiguousarray(faces, dtype=np.int64),
+    )
 
 
 def _prepare(

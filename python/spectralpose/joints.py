@@ -3,7 +3,12 @@
 Joints are the skeleton's branch points and ends, plus — when an articulation signal is given —
 the nodes along each branch where the signal, carried from the surface to the skeleton through
 ``Skeleton.node_of_vertex``, peaks. The signal is the pose analysis' curvature range (Section
-5, ``PoseAnalysis.curvature_range``) or any (n,) per-vertex articulation score. The hierarchy
+5, ``PoseAnalysis.curvature_range``) or any (n,) per-vertex articulation score, e.g.
+``PoseAnalysis.rigidity_residual`` passed as ``articulation=``. On the CraGL rigs (precision /
+recall within 5% of the diagonal) the curvature range is better on the cylinder (1.0 / 1.0 vs
+0.62-0.67 / 0.8-1.0), the rigidity residual finds one more cube joint (recall 0.6 vs 0.4), and
+cheburashka is alike with both (0.54-0.64 / 0.5 vs 0.55-0.58 / 0.5); the curvature range (the
+paper's signal) stays the default. The hierarchy
 is a shortest-path tree over the skeleton from a root joint, giving bones between consecutive
 joints.
 """
@@ -26,8 +31,11 @@ __all__ = ["DEFAULT_PEAK_QUANTILE", "DEFAULT_SEPARATION", "Joints", "detect_join
 JointMethod = Literal["articulation", "skeleton-only"]
 
 #: A peak of the articulation signal along a branch becomes a joint when it exceeds this
-#: quantile of the signal over all skeleton nodes.
-DEFAULT_PEAK_QUANTILE = 0.6
+#: quantile of the signal over all skeleton nodes. Measured with the CraGL rigs' curvature range
+#: (precision / recall within 5%): 0.6 -> 0.7 raises precision (cube 0.60 -> 0.75, cheburashka
+#: 0.54 -> 0.64, cylinder 0.83 -> 1.0) at the same recall: the range is noisy on flat and thin
+#: parts (the cube's faces, cheburashka's ears), whose weak peaks the higher bar drops.
+DEFAULT_PEAK_QUANTILE = 0.7
 
 #: Joints closer than this (fraction of the skeleton's bounding-box diagonal, along the
 #: skeleton) to a branch point, an end or a stronger peak are dropped.

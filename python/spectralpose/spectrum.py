@@ -480,6 +480,7 @@ def _block_krylov_schur(
     restarts = 0
     theta = np.empty(0)
     s = np.empty((0, 0))
+
     def ritz() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         hm = h[:m, :m]
         th, sv = np.linalg.eigh(0.5 * (hm + hm.T))

@@ -146,3 +146,29 @@ def _polyline_samples(nodes: np.ndarray, edges: np.ndarray, step: float) -> np.n
             at = np.arange(step, cum[-1], step)
             out.append(np.stack([np.interp(at, cum, pts[:, d]) for d in range(3)], axis=1))
     return np.concatenate(out)
+
+
+def drop_branches(
+    nodes: np.ndarray, edges: np.ndarray, ends: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The skeleton without the branches of the given ends (each end and the degree-2 nodes up
+    to its first branch node), nodes renumbered."""
+    import networkx as nx
+
+    g = nx.Graph()
+    g.add_nodes_from(range(nodes.shape[0]))
+    g.add_edges_from(edges.tolist())
+    drop: set[int] = set()
+    for e in ends.tolist():
+        prev, cur = -1, int(e)
+        while True:
+            drop.add(cur)
+            nxt = [x for x in g.neighbors(cur) if x != prev]
+            if len(nxt) != 1 or g.degree(nxt[0]) != 2:
+                break
+            prev, cur = cur, nxt[0]
+    keep = np.array(sorted(set(range(nodes.shape[0])) - drop), dtype=np.int64)
+    remap = np.full(nodes.shape[0], -1, dtype=np.int64)
+    remap[keep] = np.arange(keep.size)
+    e2 = remap[edges]
+    return nodes[keep], e2[(e2 >= 0).all(axis=1)]

@@ -22,7 +22,8 @@ from spectralpose import (
     reeb_graph,
     samples,
 )
-from spectralpose.skeleton import shrink
+from spectralpose.skeleton import iso_contour_levels, shrink
+from spectralpose.skeleton.isocontour import halfedges_of
 
 #: Latitude circles of the geodesic sphere are inscribed polygons: the length error is second
 #: order in the edge length, about 1e-2 relative at 642 vertices.
@@ -78,6 +79,26 @@ def test_flat_field_has_no_contour() -> None:
     assert c.n_polylines == 0 and c.points.shape == (0, 3)
 
 
+def test_contour_levels_equal_single_levels() -> None:
+    sphere = samples.icosphere(3)
+    f = sphere.vertices[:, 2] + 0.3 * sphere.vertices[:, 0] ** 2
+    levels = [-0.5, 0.0, 0.25, 0.9]
+    for c, level in zip(iso_contour_levels(sphere, f, levels), levels, strict=True):
+        one = iso_contours(sphere, f, level)
+        assert c.level == level
+        for name in ("edges", "t", "points", "offsets", "closed"):
+            np.testing.assert_array_equal(getattr(c, name), getattr(one, name))
+    with pytest.raises(ValueError, match="levels: 1 levels are not finite"):
+        iso_contour_levels(sphere, f, [0.0, np.nan])
+
+
+def test_halfedges_are_built_once_per_mesh() -> None:
+    sphere = samples.icosphere(2)
+    assert halfedges_of(sphere) is halfedges_of(sphere)
+    assert halfedges_of(sphere).n_vertices == sphere.n_vertices
+    assert halfedges_of(samples.icosphere(2)) is not halfedges_of(sphere)  # keyed by identity
+
+
 # --- shrinking and Reeb graph -------------------------------------------------------------------
 
 
@@ -86,6 +107,16 @@ def test_shrinking_moves_a_capsule_onto_its_axis() -> None:
     s = shrink(cap, cap.vertices[:, 2], iterations=1)
     np.testing.assert_allclose(s[:, :2], 0.0, atol=1e-12)  # symmetric rings: exact centres
     np.testing.assert_array_equal(s[np.argmax(cap.vertices[:, 2])], cap.vertices[-1])  # max stays
+
+
+def test_shrinking_does_not_depend_on_the_threads() -> None:
+    cap = samples.capsule(64, 16, 125)  # ~10k vertices: up to 2 threads of >= 4096 vertices
+    f = cap.vertices[:, 2] + 0.05 * np.sin(3 * cap.vertices[:, 0])
+    one = shrink(cap, f, iterations=2, threads=1)
+    np.testing.assert_array_equal(shrink(cap, f, iterations=2, threads=4), one)
+    np.testing.assert_array_equal(shrink(cap, f, iterations=2), one)
+    with pytest.raises(ValueError, match="threads: expected a positive int"):
+        shrink(cap, f, threads=0)
 
 
 @pytest.mark.parametrize(

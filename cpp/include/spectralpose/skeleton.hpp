@@ -57,6 +57,9 @@ struct Contours {
 // from the boundary; polylines are sorted by their smallest edge.
 Contours iso_contours(const double* vertices, std::int64_t n, const std::int64_t* faces,
                       std::int64_t m, const double* field, double level);
+// Same, over half-edges built once (`vertices` and `field` hold he.n_vertices rows).
+Contours iso_contours(const Halfedges& he, const double* vertices, const double* field,
+                      double level);
 
 // Iso-contour shrinking (Section 6.1): every vertex v moves to the length-weighted centroid of
 // the contour components at its own level that pass through it, i.e. the level set
@@ -64,8 +67,14 @@ Contours iso_contours(const double* vertices, std::int64_t n, const std::int64_t
 // from v to a lower neighbour. A local minimum or maximum (zero-length contour) stays put.
 // Each of the `iterations` rounds uses the positions of the previous round (Jacobi). Returns
 // n x 3 positions, row-major.
+// The vertices of one round are split into `threads` contiguous ranges traced in parallel
+// (threads <= 0: the hardware concurrency, at most 16); every vertex's arithmetic is the same
+// whatever the split, so the result does not depend on it.
 std::vector<double> shrink(const double* vertices, std::int64_t n, const std::int64_t* faces,
-                           std::int64_t m, const double* field, std::int64_t iterations);
+                           std::int64_t m, const double* field, std::int64_t iterations,
+                           int threads = 1);
+std::vector<double> shrink(const Halfedges& he, const double* vertices, const double* field,
+                           std::int64_t iterations, int threads = 1);
 
 // Node kinds of the Reeb graph kernel.
 enum ReebKind : std::int8_t { kMinimum = 0, kMaximum = 1, kSaddle = 2, kIsolated = 3 };
@@ -91,5 +100,6 @@ struct Reeb {
 // critical levels they span).
 Reeb reeb_graph(const double* vertices, std::int64_t n, const std::int64_t* faces, std::int64_t m,
                 const double* field);
+Reeb reeb_graph(const Halfedges& he, const double* field);
 
 }  // namespace spectralpose

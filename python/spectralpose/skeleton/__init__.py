@@ -3,6 +3,7 @@ Reeb graph and the simplified, embedded skeleton."""
 
 from .draw import draw_skeleton
 from .extract import (
+    DEFAULT_CENTRE_PRUNE,
     DEFAULT_PRUNE,
     DEFAULT_SPACING,
     Skeleton,
@@ -10,11 +11,12 @@ from .extract import (
     extract_skeleton,
     skeleton_field,
 )
-from .isocontour import Contours, iso_contours
+from .isocontour import Contours, iso_contour_levels, iso_contours
 from .reeb import ReebGraph, reeb_graph
 from .shrink import shrink
 
 __all__ = [
+    "DEFAULT_CENTRE_PRUNE",
     "DEFAULT_PRUNE",
     "DEFAULT_SPACING",
     "Contours",
@@ -23,6 +25,7 @@ __all__ = [
     "SkeletonError",
     "draw_skeleton",
     "extract_skeleton",
+    "iso_contour_levels",
     "iso_contours",
     "reeb_graph",
     "shrink",

@@ -14,10 +14,13 @@ in a maximum (one leaf per limb) whatever its direction; unlike a geodesic dista
 and globally shaped, so it has few spurious critical points. The default (``"auto"``) builds
 the skeleton of the distance from the Fiedler extreme and of the distance from the centre (the
 vertex whose larger distance to both Fiedler extremes is smallest; its own leaf, a spur to the
-surface, is dropped) and keeps the second only when it has more ends: a short limb next to the
-extreme (cheburashka's second foot) spans too little of the first field and is pruned, while the
-centre's contours bend the skeleton where they wrap around the source (arm: CD-J2J 0.078 vs
-0.037). ``field="fiedler"`` gives the paper's choice; any (n,) array can be passed.
+surface, is dropped) and keeps the second only when it finds new limbs: more ends than the first,
+the extra ones farther than :data:`NEW_LIMB_DISTANCE` from every end of the first. A short limb
+next to the extreme (cheburashka's arms and second foot, whose source is an ear tip) spans too
+little of the first field and is pruned, while the centre's contours bend the skeleton where
+they wrap around the source (arm: CD-J2J 0.078 vs 0.037) and split a tip into fingers that the
+first field prunes (libigl arm: 4 ends, all within 0.04 of the first field's hand end: not new).
+``field="fiedler"`` gives the paper's choice; any (n,) array can be passed.
 """
 
 from __future__ import annotations
@@ -38,11 +41,12 @@ import numpy as np
 from ..errors import MeshQualityWarning, SpectralPoseError
 from ..mesh import Mesh
 from ..spectrum import Spectrum, laplace_spectrum
-from .isocontour import _readonly, as_field
+from .isocontour import _readonly, as_field, halfedges_of
 from .reeb import ReebGraph, reeb_graph
 from .shrink import shrink
 
 __all__ = [
+    "DEFAULT_CENTRE_PRUNE",
     "DEFAULT_PRUNE",
     "DEFAULT_SPACING",
     "Skeleton",
@@ -56,9 +60,21 @@ log = logging.getLogger(__name__)
 FieldName = Literal["auto", "biharmonic-centre", "biharmonic-extreme", "fiedler"]
 
 #: Leaf branches whose persistence (field span from the leaf to its junction, over the field's
-#: range) is below this are pruned: 0.05 removes bumps and fillets while keeping the short limbs
-#: of the shared rigs (cheburashka's arms span ~0.12 of the biharmonic range).
+#: range) is below this are pruned: 0.05 removes bumps, fillets and the boundary spur next to a
+#: rim source (open tube: 0.040-0.045) while keeping the limbs of the shared rigs.
 DEFAULT_PRUNE = 0.05
+
+#: The default prune of the centre field (``prune=None`` with ``"biharmonic-centre"``, also
+#: inside ``"auto"``), calibrated on the rigs: its spurious leaves are bumps (cheburashka's
+#: knuckles <= 0.008; the libigl arm's fingers 0.02-0.06 are real but the centre field is not
+#: chosen there), its shortest real limbs cheburashka's stub feet (0.045 and 0.063: one is lost
+#: at 0.05). Margin: 0.005 on that foot.
+DEFAULT_CENTRE_PRUNE = 0.04
+
+#: The centre field's skeleton replaces the extreme field's only when its extra ends lie farther
+#: than this (fraction of the bounding-box diagonal) from every end of the extreme field's
+#: skeleton: new limbs (cheburashka: 0.14-0.32), not a tip split into fingers (arm: <= 0.04).
+NEW_LIMB_DISTANCE = 0.1
 
 #: Spacing of the samples along each arc, as a fraction of the bounding-box diagonal.
 DEFAULT_SPACING = 0.025
@@ -351,7 +367,7 @@ def extract_skeleton(
     field: np.ndarray | FieldName | None = None,
     spectrum: Spectrum | None = None,
     iterations: int = 2,
-    prune: float = DEFAULT_PRUNE,
+    prune: float | None = None,
     spacing: float = DEFAULT_SPACING,
 ) -> Skeleton:
     """Curve skeleton of a mesh (paper Section 6.1).
@@ -375,9 +391,10 @@ def extract_skeleton(
         with k = 40 when missing.
     iterations : int, default 2
         Shrinking rounds.
-    prune : float, default DEFAULT_PRUNE
+    prune : float, optional
         Leaf branches with persistence (field span over the field range) below this are removed;
-        0 keeps every branch.
+        0 keeps every branch. None: :data:`DEFAULT_CENTRE_PRUNE` for the centre field,
+        :data:`DEFAULT_PRUNE` for every other.
     spacing : float, default DEFAULT_SPACING
         Sample spacing along arcs, as a fraction of the bounding-box diagonal.
 
@@ -395,7 +412,7 @@ def extract_skeleton(
             f"mesh: expected a spectralpose.Mesh (got {type(mesh).__name__}); build one with "
             "Mesh.from_arrays(vertices, faces)"
         )
-    if not (np.isfinite(prune) and 0 <= prune < 1):
+    if prune is not None and not (np.isfinite(prune) and 0 <= prune < 1):
         raise ValueError(f"prune: expected a fraction in [0, 1) (got {prune!r})")
     if not (np.isfinite(spacing) and 0 < spacing <= 1):
         raise ValueError(f"spacing: expected a fraction in (0, 1] (got {spacing!r})")
@@ -403,7 +420,7 @@ def extract_skeleton(
     user_field = None
     if field is not None and not isinstance(field, str):
         user_field = as_field(mesh, field)
-    comps = mesh.components()
+    comps = [_WholeMesh(mesh)] if _is_one_component(mesh) else mesh.components()
     if len(comps) > 1:
         warnings.warn(
             f"mesh: {len(comps)} connected components; the skeleton is built on the largest "
@@ -437,16 +454,92 @@ def extract_skeleton(
 
     if kind == "auto":
         # a source at a Fiedler extreme gives the cleanest branches, but it sits at a limb tip, so
-        # a short limb next to it (cheburashka's second foot) spans too little of the field and
+        # a short limb next to it (cheburashka's feet and arms) spans too little of the field and
         # is pruned; a source at the centre sees every protrusion as a maximum but bends the
-        # skeleton where its contours wrap around it. Keep the centre's only if it finds more
+        # skeleton where its contours wrap around it. Keep the centre's only if it finds new
         # limbs.
-        extreme = _build(sub, f, "biharmonic-extreme", index, n_all, iterations, prune, spacing)
+        p_ext = DEFAULT_PRUNE if prune is None else prune
+        p_cen = DEFAULT_CENTRE_PRUNE if prune is None else prune
+        extreme = _build(sub, f, "biharmonic-extreme", index, n_all, iterations, p_ext, spacing)
         centre = _build(
-            sub, f_centre, "biharmonic-centre", index, n_all, iterations, prune, spacing
+            sub, f_centre, "biharmonic-centre", index, n_all, iterations, p_cen, spacing
         )
-        return centre if len(centre.ends) > len(extreme.ends) else extreme
+        return centre if _finds_new_limbs(centre, extreme, sub.bbox_diagonal) else extreme
+    if prune is None:
+        prune = DEFAULT_CENTRE_PRUNE if kind == "biharmonic-centre" else DEFAULT_PRUNE
     return _build(sub, f, kind, index, n_all, iterations, prune, spacing)
+
+
+@dataclass(frozen=True, eq=False)
+class _WholeMesh:
+    """A mesh that is its own single component (``Mesh.components`` would copy and re-check
+    it: 0.6 s at 200k vertices)."""
+
+    mesh: Mesh
+
+    @property
+    def vertex_index(self) -> np.ndarray:
+        return np.arange(self.mesh.n_vertices, dtype=np.int64)
+
+
+def _is_one_component(mesh: Mesh) -> bool:
+    """Every vertex in a face and all faces connected."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    n, f = mesh.n_vertices, mesh.faces
+    if np.count_nonzero(np.bincount(f.ravel(), minlength=n)) != n:
+        return False
+    edges = np.concatenate([f[:, [0, 1]], f[:, [1, 2]]])
+    g = coo_matrix((np.ones(edges.shape[0], dtype=np.int8), (edges[:, 0], edges[:, 1])), (n, n))
+    return connected_components(g, directed=False)[0] == 1
+
+
+def _boundary_loops(mesh: Mesh) -> np.ndarray:
+    """(n,) int64: the boundary loop of every vertex on a boundary edge (an edge of exactly one
+    face), ``-1`` for interior vertices."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    rim = np.asarray(halfedges_of(mesh).boundary_edges(), dtype=np.int64).reshape(-1, 2)
+    out = np.full(mesh.n_vertices, -1, dtype=np.int64)
+    if rim.size == 0:
+        return out
+    n = mesh.n_vertices
+    g = coo_matrix((np.ones(rim.shape[0]), (rim[:, 0], rim[:, 1])), shape=(n, n))
+    _, comp = connected_components(g, directed=False)
+    on = np.unique(rim.ravel())
+    out[on] = comp[on]
+    return out
+
+
+def _branch_nodes(adjacency: list[list[int]], end: int) -> list[int]:
+    """An end and the degree-2 nodes after it, up to (without) the next node of another
+    degree."""
+    out, prev, cur = [end], -1, end
+    for _ in range(len(adjacency)):
+        nxt = [k for k in adjacency[cur] if k != prev]
+        if len(nxt) != 1:
+            break
+        prev, cur = cur, nxt[0]
+        if len(adjacency[cur]) != 2:
+            break
+        out.append(cur)
+    return out
+
+
+def _finds_new_limbs(candidate: Skeleton, base: Skeleton, diagonal: float) -> bool:
+    """Whether ``candidate`` has more ends than ``base`` and at least that many more ends farther
+    than :data:`NEW_LIMB_DISTANCE` from every end of ``base``."""
+    extra = len(candidate.ends) - len(base.ends)
+    if extra <= 0:
+        return False
+    if len(base.ends) == 0:
+        return True
+    d = np.linalg.norm(
+        candidate.nodes[candidate.ends][:, None] - base.nodes[base.ends][None], axis=2
+    ).min(axis=1)
+    return int(np.count_nonzero(d > NEW_LIMB_DISTANCE * diagonal)) >= extra
 
 
 def _build(
@@ -506,10 +599,23 @@ def _build(
     degree = np.bincount(e.ravel(), minlength=nodes.shape[0])
     # an end node sits where its contour shrinks to a point (a tip on the surface): move it to
     # the centroid of its neighbouring sample's contour vertices, which lies inside
+    # the centroid of its neighbouring sample's contour vertices, which lies inside; an end on
+    # the boundary (the rim of an open tube) goes to the centroid of the rim vertices of its own
+    # and its neighbour's contours, the centre of the hole
     kinds = np.where(degree == 1, "end", np.where(degree >= 3, "branch", "regular"))
-    for i in np.flatnonzero(degree == 1):
-        j = int(np.concatenate([e[e[:, 0] == i, 1], e[e[:, 1] == i, 0]])[0])
-        if kinds[j] == "regular":
+    loop = _boundary_loops(sub)
+    tip_vertex = {node_id[r]: int(rg.node_vertex[r]) for r in alive}
+    adjacency: list[list[int]] = [[] for _ in range(nodes.shape[0])]
+    for a, b in e:
+        adjacency[a].append(int(b))
+        adjacency[b].append(int(a))
+    for i in map(int, np.flatnonzero(degree == 1)):
+        j = adjacency[i][0]
+        if i in tip_vertex and loop[tip_vertex[i]] >= 0:
+            branch = _branch_nodes(adjacency, i)
+            ring = (loop == loop[tip_vertex[i]]) & np.isin(label, branch)
+            nodes[i] = sub.vertices[ring].mean(axis=0)
+        elif kinds[j] == "regular":
             nodes[i] = 0.5 * (nodes[i] + nodes[j])
     node_of_vertex = np.full(n_all, -1, dtype=np.int64)
     node_of_vertex[index] = label

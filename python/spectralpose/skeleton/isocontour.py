@@ -15,14 +15,31 @@ Conventions (shared with :mod:`.shrink` and :mod:`.reeb`, implemented in the C++
 
 from __future__ import annotations
 
+import weakref
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from .._native import iso_contours_native
+from .._native import halfedge_mesh_native
 from ..mesh import Mesh
 
-__all__ = ["Contours", "as_field", "iso_contours"]
+__all__ = ["Contours", "as_field", "halfedges_of", "iso_contour_levels", "iso_contours"]
+
+#: The C++ half-edge arrays of each live Mesh (meshes are immutable, so they stay valid): built
+#: once by OpenMesh, reused by every contour, shrinking and Reeb-graph call on that mesh.
+_HALFEDGES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def halfedges_of(mesh: Mesh) -> Any:
+    """The cached C++ half-edge structure of ``mesh`` (a ``_core.HalfedgeMesh``, built on first
+    use)."""
+    he = _HALFEDGES.get(mesh)
+    if he is None:
+        he = halfedge_mesh_native(mesh.vertices, mesh.faces)
+        _HALFEDGES[mesh] = he
+    return he
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -160,9 +177,26 @@ def iso_contours(mesh: Mesh, field: object, level: float) -> Contours:
     c = float(level)
     if not np.isfinite(c):
         raise ValueError(f"level: must be finite (got {level!r}); pass a real number")
-    raw = iso_contours_native(mesh.vertices, mesh.faces, f, c)
+    return _contours(c, halfedges_of(mesh).iso_contours(f, c))
+
+
+def iso_contour_levels(mesh: Mesh, field: object, levels: Sequence[float]) -> list[Contours]:
+    """Iso-contours of one field at several levels in one kernel call (see
+    :func:`iso_contours`); ``levels`` : (k,) finite float64 array_like."""
+    f = as_field(mesh, field)
+    lv = np.ascontiguousarray(levels, dtype=np.float64).reshape(-1)
+    bad = np.flatnonzero(~np.isfinite(lv))
+    if bad.size:
+        raise ValueError(
+            f"levels: {bad.size} levels are not finite (first at {bad[0]}); pass real numbers"
+        )
+    raws = halfedges_of(mesh).iso_contours_levels(f, lv)
+    return [_contours(float(c), raw) for c, raw in zip(lv, raws, strict=True)]
+
+
+def _contours(level: float, raw: dict) -> Contours:
     return Contours(
-        level=c,
+        level=level,
         edges=_readonly(raw["edges"]),
         t=_readonly(raw["t"]),
         points=_readonly(raw["points"]),

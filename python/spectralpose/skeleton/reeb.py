@@ -16,9 +16,8 @@ from dataclasses import dataclass
 import networkx as nx
 import numpy as np
 
-from .._native import reeb_graph_native
 from ..mesh import Mesh
-from .isocontour import _readonly, as_field
+from .isocontour import _readonly, as_field, halfedges_of
 
 __all__ = ["NODE_KINDS", "ReebGraph", "reeb_graph"]
 
@@ -107,7 +106,7 @@ def reeb_graph(mesh: Mesh, field: object) -> ReebGraph:
         of the shrunk mesh of Section 6.1 is that of the mesh; the shrunk positions only embed it.
     """
     f = as_field(mesh, field)
-    raw = reeb_graph_native(mesh.vertices, mesh.faces, f)
+    raw = halfedges_of(mesh).reeb_graph(f)
     kinds = np.array(NODE_KINDS)[np.asarray(raw["node_kind"], dtype=np.int64)]
     return ReebGraph(
         field=f,

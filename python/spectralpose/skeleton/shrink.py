@@ -12,9 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._native import shrink_native
 from ..mesh import Mesh
-from .isocontour import as_field
+from .isocontour import as_field, halfedges_of
 
 __all__ = ["MAX_SHRINK_ITERATIONS", "shrink"]
 
@@ -22,7 +21,9 @@ __all__ = ["MAX_SHRINK_ITERATIONS", "shrink"]
 MAX_SHRINK_ITERATIONS = 1000
 
 
-def shrink(mesh: Mesh, field: object, *, iterations: int = 2) -> np.ndarray:
+def shrink(
+    mesh: Mesh, field: object, *, iterations: int = 2, threads: int | None = None
+) -> np.ndarray:
     """Move every vertex to the centroid of its iso-contour, ``iterations`` times.
 
     Parameters
@@ -32,6 +33,9 @@ def shrink(mesh: Mesh, field: object, *, iterations: int = 2) -> np.ndarray:
     field : (n,) float64 array_like
     iterations : int, default 2
         0 to :data:`MAX_SHRINK_ITERATIONS`.
+    threads : int, optional
+        Threads tracing the vertices of a round (None: all cores, at most 16; at least ~4k
+        vertices each). The result does not depend on it: every vertex is computed alone.
 
     Returns
     -------
@@ -46,4 +50,10 @@ def shrink(mesh: Mesh, field: object, *, iterations: int = 2) -> np.ndarray:
             f"iterations: expected 0 to {MAX_SHRINK_ITERATIONS} (got {iterations}); two rounds "
             "are usually enough"
         )
-    return shrink_native(mesh.vertices, mesh.faces, f, int(iterations))
+    if threads is not None and (
+        isinstance(threads, bool) or not isinstance(threads, int | np.integer) or threads < 1
+    ):
+        raise ValueError(f"threads: expected a positive int or None (got {threads!r})")
+    return np.asarray(
+        halfedges_of(mesh).shrink(f, int(iterations), 0 if threads is None else int(threads))
+    )
