@@ -1,15 +1,21 @@
-"""Command line: ``spectralpose dna`` and ``spectralpose demo``.
+"""Command line: ``spectralpose analyze``, ``batch``, ``dna`` and ``demo``.
 
-Exit codes: 0 success, 1 some input failed (the others are still reported), 2 usage error.
-Only this module prints.
+Exit codes: 0 success, 1 the analysis (or some input) failed, 2 usage error. Errors are one line
+on stderr (``error: <type>: <message>``); ``--debug`` adds the traceback. Progress bars go to
+stderr (``--quiet`` turns them off), ``--json`` prints one JSON object on stdout. Only this
+module prints.
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import json
+import logging
 import sys
+import threading
 import time
+import traceback
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -161,10 +167,12 @@ def _cmd_dna(args: argparse.Namespace) -> int:
     _print_distances(items, d)
     if args.csv:
         with open(args.csv, "w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(["shape", "label", "n_vertices"] + [f"lambda{i}" for i in range(args.n)])
+            writer = csv.writer(fh)
+            writer.writerow(
+                ["shape", "label", "n_vertices"] + [f"lambda{i}" for i in range(args.n)]
+            )
             for it in items:
-                w.writerow(
+                writer.writerow(
                     [it.name, it.label or "", it.n_vertices]
                     + [f"{v:.12g}" for v in it.dna[args.normalization]]
                 )
@@ -181,24 +189,247 @@ def _cmd_dna(args: argparse.Namespace) -> int:
     return 1 if failed else 0
 
 
+class _UsageError(Exception):
+    """A command-line mistake found after parsing (exit code 2)."""
+
+
+def _progress_bar(total: int, *, quiet: bool, unit: str):
+    """A tqdm bar on stderr (None when quiet or tqdm is missing)."""
+    if quiet:
+        return None
+    try:
+        from tqdm import tqdm
+    except ImportError:  # pragma: no cover - tqdm is a dependency; degrade to no bar
+        return None
+    bar = tqdm(total=total, file=sys.stderr, unit=unit, dynamic_ncols=True, leave=False)
+    # a step can take minutes (the correspondence of 10 poses): keep the elapsed time ticking
+    stop = threading.Event()
+
+    def tick() -> None:
+        while not stop.wait(1.0):
+            bar.refresh()
+
+    threading.Thread(target=tick, daemon=True, name="spectralpose-progress").start()
+    close = bar.close
+
+    def close_and_stop() -> None:
+        stop.set()
+        close()
+
+    bar.close = close_and_stop  # type: ignore[method-assign]
+    return bar
+
+
+def _parameters(args: argparse.Namespace):
+    from .batch import BatchParameters
+
+    try:
+        return BatchParameters(
+            k=args.k,
+            n_dna=args.n_dna,
+            k_smooth=None if args.k_smooth == 0 else args.k_smooth,
+            reference=args.reference,
+            figures=not args.no_figures,
+            up=args.up,
+        )
+    except ValueError as exc:
+        raise _UsageError(str(exc)) from None
+
+
+def _print_warnings(doc: dict, quiet: bool) -> None:
+    if not quiet:
+        for w in doc.get("warnings", []):
+            print(f"warning: {w}", file=sys.stderr)
+
+
+def _print_dna_rows(names: list[str], rows: list[list[float]], out=sys.stdout) -> None:
+    n = len(rows[0])
+    width = max([len("pose")] + [len(x) for x in names])
+    print(f"{'pose':<{width}}  " + "  ".join(f"{'λ' + str(i):>8}" for i in range(n)), file=out)
+    for name, row in zip(names, rows, strict=True):
+        print(f"{name:<{width}}  " + "  ".join(f"{v:8.2f}" for v in row), file=out)
+
+
+def _print_analysis(doc: dict, out_dir: Path) -> None:
+    s = doc["summary"]
+    dna = doc["shape_dna"]
+    print(f"Shape-DNA λ_i / λ_1 (paper Table 1), first {dna['n']} eigenvalues")
+    _print_dna_rows(dna["names"], dna["lambda1"])
+    if doc["kind"] == "model":
+        print(
+            f"\npose analysis: {s['n_parts']} rigid parts, "
+            f"{100 * s['articulated_fraction']:.0f} % of the area articulated "
+            f"({s['signal']} > {s['threshold']:.4g}); reference {s['reference_name']}"
+        )
+        if s.get("segmentation"):
+            print(f"ground truth: Rand index {s['segmentation']['rand_index_mean']:.3f}")
+    sk, jn = s.get("skeleton"), s.get("joints")
+    if sk is not None:
+        print(
+            f"skeleton: {sk['n_nodes']} nodes, {sk['n_ends']} ends, {sk['n_branches']} branch "
+            f"points; joints: {0 if jn is None else jn['n_joints']}"
+        )
+    else:
+        print("skeleton: not built (see the warnings)")
+    print(f"\nreport: {out_dir / 'index.html'}")
+    print(f"results: {out_dir / 'result.json'}  ({doc['timings']['total']:.1f} s)")
+
+
+def _run_analysis(paths: list[str], out_dir: Path, args: argparse.Namespace, params) -> dict:
+    from .batch import analyze_files, analyze_steps
+
+    steps = analyze_steps(len(paths), figures=params.figures)
+    bar = _progress_bar(len(steps), quiet=args.quiet, unit="step")
+    seen: list[str] = []
+
+    def progress(name: str) -> None:
+        seen.append(name)
+        if bar is not None:
+            bar.set_description(name)
+            bar.update(max(0, min(len(seen) - 1, len(steps)) - bar.n))
+
+    try:
+        return analyze_files(paths, out_dir, parameters=params, jobs=args.jobs, progress=progress)
+    finally:
+        if bar is not None:
+            bar.update(len(steps) - bar.n)
+            bar.close()
+
+
+def _cmd_analyze(args: argparse.Namespace) -> int:
+    paths = [str(p) for p in args.poses]
+    missing = [p for p in paths if not Path(p).is_file()]
+    if missing:
+        raise _UsageError(f"POSE_FILE: no such file: {', '.join(missing)}")
+    n = len(paths)
+    if n >= 2 and not -n <= args.reference < n:
+        raise _UsageError(f"--reference: index {args.reference} out of range for {n} poses")
+    params = _parameters(args)
+    out_dir = Path(args.output)
+    doc = _run_analysis(paths, out_dir, args, params)
+    _print_warnings(doc, args.quiet)
+    if args.json:
+        print(_json({**doc, "out": str(out_dir), "report": str(out_dir / "index.html")}))
+    else:
+        _print_analysis(doc, out_dir)
+    return 0
+
+
+def _json(doc: dict) -> str:
+    from .batch import dumps
+
+    return dumps(doc, indent=None)
+
+
+def _cmd_batch(args: argparse.Namespace) -> int:
+    from .batch import run_batch
+
+    if not Path(args.folder).is_dir():
+        raise _UsageError(f"DIR: not a folder ({args.folder!r})")
+    if args.jobs < 1:
+        raise _UsageError(f"--jobs: must be at least 1 (got {args.jobs})")
+    params = _parameters(args)
+    bar = None
+
+    def on_ignored(message: str) -> None:
+        if not args.quiet:
+            print(f"warning: {message}", file=sys.stderr)
+
+    def on_record(rec: dict) -> None:
+        nonlocal bar
+        lines = []
+        if rec["status"] == "failed":
+            err = rec["error"]
+            lines.append(f"failed: {rec['item']}: {err['type']}: {err['message']}")
+        for f in rec.get("failed_inputs", []):
+            lines.append(f"failed: {rec['item']}: {f['path']}: {f['type']}: {f['message']}")
+        for line in lines:  # errors are printed even with --quiet
+            (bar.write(line, file=sys.stderr) if bar is not None else print(line, file=sys.stderr))
+        if bar is not None:
+            bar.set_postfix_str(rec["item"], refresh=False)
+            bar.update(1)
+
+    def on_items(n_items: int) -> None:
+        nonlocal bar
+        bar = _progress_bar(n_items, quiet=args.quiet, unit="item")
+
+    try:
+        result = run_batch(
+            args.folder,
+            args.output,
+            group_by=args.group_by,
+            labels=args.labels,
+            parameters=params,
+            jobs=args.jobs,
+            scheduler=args.scheduler,
+            resume=args.resume,
+            on_record=on_record,
+            on_ignored=on_ignored,
+            on_items=on_items,
+        )
+    finally:
+        if bar is not None:
+            bar.close()
+    out_dir = Path(args.output)
+    batch_doc = json.loads((out_dir / "batch.json").read_text(encoding="utf-8"))
+    if args.json:
+        print(_json({**batch_doc, "out": str(out_dir), "report": str(out_dir / "index.html")}))
+    else:
+        print(
+            f"{batch_doc['n_items']} items ({batch_doc['n_meshes']} meshes): "
+            f"{batch_doc['n_ok']} ok, {batch_doc['n_partial']} partial, "
+            f"{batch_doc['n_failed']} failed ({batch_doc['n_failed_files']} files), "
+            f"{batch_doc['n_items'] - batch_doc['n_computed']} from an earlier run; "
+            f"{batch_doc['wall_seconds']:.1f} s, {batch_doc['meshes_per_minute']:.1f} meshes/min"
+        )
+        for norm, sc in (batch_doc.get("retrieval") or {}).items():
+            print(
+                f"Shape-DNA retrieval ({norm}): NN {sc['nearest_neighbor']:.3f}  first tier "
+                f"{sc['first_tier']:.3f}  second tier {sc['second_tier']:.3f}  "
+                f"({sc['n_items']} shapes)"
+            )
+        print(f"summary: {out_dir / 'summary.jsonl'}")
+        print(f"report: {out_dir / 'index.html'}")
+    return 0 if result.ok else 1
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
+    from .batch import BatchParameters
     from .io import save_mesh
     from .samples import figure_poses
 
     out = Path(args.output)
-    out.mkdir(parents=True, exist_ok=True)
+    sample = out / "sample"
+    sample.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    figures = [("quadruped", f) for f in figure_poses(4, kind="quadruped", seed=0)]
-    figures += [("humanoid", f) for f in figure_poses(2, kind="humanoid", seed=1)]
-    items: list[_Item] = []
-    for i, (kind, fig) in enumerate(figures):
-        name = f"{kind}-pose{i if kind == 'quadruped' else i - 4}"
+    quadrupeds = figure_poses(4, kind="quadruped", seed=0)
+    humanoids = figure_poses(2, kind="humanoid", seed=1)
+    paths = []
+    for i, fig in enumerate(quadrupeds):
+        paths.append(str(sample / f"quadruped-pose{i}.obj"))
+        save_mesh(paths[-1], fig.mesh)
+    # the Shape-DNA comparison set (both models) stays at the top of OUT, as before
+    figures = [(f"quadruped-pose{i}", "quadruped", f) for i, f in enumerate(quadrupeds)]
+    figures += [(f"humanoid-pose{i}", "humanoid", f) for i, f in enumerate(humanoids)]
+    for name, _, fig in figures:
         save_mesh(out / f"{name}.obj", fig.mesh)
-        t1 = time.perf_counter()
-        items.append(_Item(name, None, kind, _dna_of(fig.mesh, args.n), fig.mesh.n_vertices, 0.0))
-        items[-1].seconds = time.perf_counter() - t1
-    print(f"spectralpose {__version__} demo: Shape-DNA of {len(items)} procedural poses")
-    print(f"(poses meshed independently; written to {out})\n")
+    params = BatchParameters(n_dna=max(args.n, 2))
+    report_dir = out / "report"
+    doc = _run_analysis(paths, report_dir, args, params)
+    _print_warnings(doc, args.quiet)
+
+    items: list[_Item] = []
+    for i, (name, kind, fig) in enumerate(figures):
+        if kind == "quadruped":
+            dna = {
+                "lambda1": np.asarray(doc["shape_dna"]["lambda1"][i]),
+                "area": np.asarray(doc["shape_dna"]["area"][i]),
+            }
+        else:
+            dna = _dna_of(fig.mesh, args.n)
+        items.append(_Item(name, None, kind, dna, fig.mesh.n_vertices, 0.0))
+    print(f"spectralpose {__version__} demo: the procedural sample, meshed independently per pose")
+    print(f"(analysed poses in {sample}; Shape-DNA comparison set in {out})\n")
     print("Normalized eigenvalues λ_i / λ_1 (paper Table 1)")
     _print_table(items, args.n, "lambda1")
     d = shape_dna_distances(np.stack([it.dna["area"] for it in items]))
@@ -212,9 +443,48 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         f"\nlargest distance within a model {within:.3f}  <  smallest between models "
         f"{between:.3f}: {'models told apart' if within < between else 'NOT separated'}"
     )
-    print(f"\nvertices per pose: {', '.join(str(it.n_vertices) for it in items)}")
+    s = doc["summary"]
+    sk, jn = s.get("skeleton"), s.get("joints")
+    print(
+        f"\nPose analysis of the {len(paths)} quadruped poses: {s['n_parts']} rigid parts, "
+        f"{100 * s['articulated_fraction']:.0f} % of the area articulated; skeleton "
+        + ("not built" if sk is None else f"with {sk['n_ends']} ends")
+        + f", {0 if jn is None else jn['n_joints']} joints"
+    )
+    print(f"vertices per pose: {', '.join(str(it.n_vertices) for it in items)}")
+    print(f"\nreport: {report_dir / 'index.html'}")
     print(f"total time {time.perf_counter() - t0:.1f} s")
     return 0 if within < between else 1
+
+
+def _add_analysis_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--k-smooth",
+        type=int,
+        default=130,
+        help="curvature low-pass eigenpairs (paper: 130; 0: none)",
+    )
+    p.add_argument(
+        "--k",
+        type=int,
+        default=40,
+        help="eigenpairs of each pose's own spectrum (Shape-DNA, skeleton field)",
+    )
+    p.add_argument("--n-dna", type=int, default=10, help="Shape-DNA length (λ_0 included)")
+    p.add_argument("--reference", type=int, default=0, help="index of the reference pose")
+    p.add_argument(
+        "--up",
+        choices=("x", "y", "z", "auto"),
+        default="z",
+        help="vertical axis of the meshes, for the pictures (auto: longest extent)",
+    )
+    p.add_argument("--no-figures", action="store_true", help="skip PNGs and coloured PLYs")
+
+
+def _add_output_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no warnings")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.add_argument("--debug", action="store_true", help="show tracebacks of errors")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -228,10 +498,57 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--csv", help="also write the table to this CSV file")
     d.add_argument("--labels", help="TSV of 'path<TAB>label' rows for retrieval scores")
     d.set_defaults(func=_cmd_dna)
-    m = sub.add_parser("demo", help="Shape-DNA of procedural sample poses (the README's demo)")
-    m.add_argument("-o", "--output", default="demo-output", help="folder for the sample meshes")
+
+    a = sub.add_parser(
+        "analyze",
+        help="the whole pipeline on the poses of one model, with a report",
+        description="Spectra, Shape-DNA, pose analysis (rigidity map, parts), skeleton and "
+        "joints of the poses of one model (one file: spectrum, Shape-DNA and skeleton); writes "
+        "results, coloured PLYs, PNG figures and OUT/index.html.",
+    )
+    a.add_argument("poses", nargs="+", metavar="POSE_FILE", help="mesh files (OBJ/OFF/PLY)")
+    a.add_argument("-o", "--output", required=True, metavar="OUT", help="result folder")
+    a.add_argument("--jobs", type=int, default=None, help="worker processes (default: CPUs, ≤4)")
+    _add_analysis_options(a)
+    _add_output_options(a)
+    a.set_defaults(func=_cmd_analyze)
+
+    b = sub.add_parser(
+        "batch",
+        help="analyse a folder of meshes, resumable, locally or on Dask",
+        description="One result folder per item (the poses of one model, or one file), "
+        "summary.jsonl, a Shape-DNA retrieval table and OUT/index.html. Exit code 1 when any "
+        "item failed (the others complete).",
+    )
+    b.add_argument("folder", metavar="DIR", help="folder of mesh files (walked recursively)")
+    b.add_argument("-o", "--output", required=True, metavar="OUT", help="batch result folder")
+    b.add_argument(
+        "--group-by",
+        metavar="folder|pattern:REGEX|tsv:FILE|shrec07",
+        help="which files are poses of one model (default: every file alone)",
+    )
+    b.add_argument("--labels", metavar="TSV", help="'path<TAB>label' rows for retrieval scores")
+    b.add_argument("--jobs", type=int, default=1, help="worker processes (or Dask workers)")
+    b.add_argument(
+        "--scheduler",
+        metavar="tcp://HOST:PORT|dask-local",
+        help="run the items on a Dask cluster (needs the 'dask' extra)",
+    )
+    b.add_argument(
+        "--resume",
+        action="store_true",
+        help="skip items already complete for the same parameters and inputs",
+    )
+    _add_analysis_options(b)
+    _add_output_options(b)
+    b.set_defaults(func=_cmd_batch)
+
+    m = sub.add_parser("demo", help="the README's main job: the full analysis of the sample")
+    m.add_argument("-o", "--output", default="demo-output", help="folder for sample and report")
     m.add_argument("--n", type=int, default=8, help="number of eigenvalues (λ_0 included)")
-    m.set_defaults(func=_cmd_demo)
+    m.add_argument("--jobs", type=int, default=None, help="worker processes (default: CPUs, ≤4)")
+    m.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    m.set_defaults(func=_cmd_demo, debug=False, json=False)
     return p
 
 
@@ -240,12 +557,31 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if getattr(args, "n", 2) < 2:
         parser.error("--n must be at least 2")
+    debug = getattr(args, "debug", False)
+    as_json = getattr(args, "json", False)
+    if not debug:
+        logging.getLogger("distributed").setLevel(logging.ERROR)
     try:
         return int(args.func(args))
     except KeyboardInterrupt:
         return 130
-    except (SpectralPoseError, ValueError, OSError) as exc:
-        print(f"error: {type(exc).__name__}: {exc}", file=sys.stderr)
+    except _UsageError as exc:
+        print(f"{parser.prog} {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except Exception as exc:
+        if debug:
+            traceback.print_exc()
+        message = " ".join(str(exc).split()) or repr(exc)
+        notes = getattr(exc, "__notes__", None)
+        if notes:
+            message += f" ({'; '.join(notes)})"
+        if as_json:
+            print(
+                json.dumps(
+                    {"status": "failed", "error": {"type": type(exc).__name__, "message": message}}
+                )
+            )
+        print(f"error: {type(exc).__name__}: {message}", file=sys.stderr)
         return 1
 
 
