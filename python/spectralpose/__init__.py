@@ -24,6 +24,7 @@ from .errors import (
 )
 from .io import SUPPORTED_EXTENSIONS, load_mesh, save_mesh
 from .joints import Joints, detect_joints
+from .mesh import Component, Mesh, MeshProblem, MeshReport, Topology, mesh_report
 from .render import (
     part_colors,
     render_analysis,
@@ -32,7 +33,6 @@ from .render import (
     save_colored_ply,
     vertex_colors,
 )
-from .mesh import Component, Mesh, MeshProblem, MeshReport, Topology, mesh_report
 from .skeleton import (
     Contours,
     ReebGraph,
@@ -85,15 +85,14 @@ __all__ = [
     "laplace_spectrum",
     "load_mesh",
     "mean_curvature",
+    "mesh_report",
     "part_colors",
+    "reeb_graph",
     "render_analysis",
     "render_parts",
     "render_scalar",
-    "save_colored_ply",
-    "vertex_colors",
-    "mesh_report",
-    "reeb_graph",
     "retrieval_scores",
+    "save_colored_ply",
     "save_mesh",
     "shape_dna",
     "shape_dna_distance",
@@ -101,4 +100,5 @@ __all__ = [
     "spectral_correspondence",
     "spectral_embedding",
     "spectral_lowpass",
+    "vertex_colors",
 ]

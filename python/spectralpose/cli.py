@@ -408,11 +408,12 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     for i, fig in enumerate(quadrupeds):
         paths.append(str(sample / f"quadruped-pose{i}.obj"))
         save_mesh(paths[-1], fig.mesh)
-    # the Shape-DNA comparison set (both models) stays at the top of OUT, as before
+    # the Shape-DNA comparison set adds two humanoid poses (written, not analysed)
     figures = [(f"quadruped-pose{i}", "quadruped", f) for i, f in enumerate(quadrupeds)]
     figures += [(f"humanoid-pose{i}", "humanoid", f) for i, f in enumerate(humanoids)]
-    for name, _, fig in figures:
-        save_mesh(out / f"{name}.obj", fig.mesh)
+    for name, kind, fig in figures:
+        if kind == "humanoid":
+            save_mesh(sample / f"{name}.obj", fig.mesh)
     params = BatchParameters(n_dna=max(args.n, 2))
     report_dir = out / "report"
     doc = _run_analysis(paths, report_dir, args, params)
@@ -429,7 +430,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
             dna = _dna_of(fig.mesh, args.n)
         items.append(_Item(name, None, kind, dna, fig.mesh.n_vertices, 0.0))
     print(f"spectralpose {__version__} demo: the procedural sample, meshed independently per pose")
-    print(f"(analysed poses in {sample}; Shape-DNA comparison set in {out})\n")
+    print(f"(poses written to {sample}; the quadruped's are analysed)\n")
     print("Normalized eigenvalues λ_i / λ_1 (paper Table 1)")
     _print_table(items, args.n, "lambda1")
     d = shape_dna_distances(np.stack([it.dna["area"] for it in items]))

@@ -34,9 +34,9 @@ __all__ = [
     "Correspondence",
     "align_eigenfunctions",
     "intrinsic_symmetry",
-    "mirror_symmetry",
     "map_distortion",
     "map_orientation",
+    "mirror_symmetry",
     "nearest_neighbors",
     "spectral_correspondence",
 ]

@@ -257,8 +257,30 @@ class LaplaceOperator:
         tol: float = DEFAULT_TOL,
         block_size: int | None = None,
         max_restarts: int = 200,
+        blas_threads: int | None = 1,
     ) -> Spectrum:
-        """The k smallest eigenpairs of ``L φ = λ M φ``; see :func:`laplace_spectrum`."""
+        """The k smallest eigenpairs of ``L φ = λ M φ``; see :func:`laplace_spectrum`.
+
+        ``blas_threads`` caps the BLAS threads during the solve (None: leave them alone). The
+        block operations here are narrow and memory-bound: on this 2-core machine two threads
+        were never faster than one, and under load up to 40× slower (k = 40, 2.4k vertices:
+        2.0 s against 0.05 s), so the default is 1.
+        """
+        if blas_threads is None:
+            return self._spectrum(k, method, tol, block_size, max_restarts)
+        from threadpoolctl import threadpool_limits
+
+        with threadpool_limits(limits=int(blas_threads), user_api="blas"):
+            return self._spectrum(k, method, tol, block_size, max_restarts)
+
+    def _spectrum(
+        self,
+        k: int,
+        method: Method,
+        tol: float,
+        block_size: int | None,
+        max_restarts: int,
+    ) -> Spectrum:
         n = self.n_vertices
         k = _check_k(k, n)
         if not (0 < tol < 1e-2):
@@ -332,7 +354,7 @@ class LaplaceOperator:
                 f"{self.n_components} components); spectra of disconnected meshes mix the "
                 "components: analyse mesh.largest_component().mesh instead",
                 SpectrumWarning,
-                stacklevel=3,
+                stacklevel=4,
             )
         info = {
             "method": method,

@@ -116,7 +116,8 @@ def test_cli_demo(tmp_path):
     proc = run_cli("demo", "-o", str(tmp_path / "out"))
     assert proc.returncode == 0, proc.stderr
     assert "models told apart" in proc.stdout
-    assert len(list((tmp_path / "out").glob("*.obj"))) == 6
+    assert len(list((tmp_path / "out" / "sample").glob("*.obj"))) == 6
+    assert (tmp_path / "out" / "report" / "index.html").is_file()
 
 
 def test_readme_quickstart_runs():
