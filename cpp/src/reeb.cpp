@@ -20,32 +20,9 @@
 #include <string>
 
 #include "spectralpose/skeleton.hpp"
+#include "spectralpose/union_find.hpp"
 
 namespace spectralpose {
-namespace {
-
-struct UnionFind {
-  std::vector<std::int64_t> parent;
-  explicit UnionFind(std::int64_t n) : parent(static_cast<std::size_t>(n)) {
-    std::iota(parent.begin(), parent.end(), 0);
-  }
-  std::int64_t find(std::int64_t x) {
-    while (parent[x] != x) {
-      parent[x] = parent[parent[x]];
-      x = parent[x];
-    }
-    return x;
-  }
-  void unite(std::int64_t a, std::int64_t b) {
-    a = find(a);
-    b = find(b);
-    if (a == b) return;
-    if (a < b) std::swap(a, b);  // the smaller index is the root: deterministic
-    parent[a] = b;
-  }
-};
-
-}  // namespace
 
 Reeb reeb_graph(const double* vertices, std::int64_t n, const std::int64_t* faces, std::int64_t m,
                 const double* field) {

@@ -1,3 +1,4 @@
+#include "spectralpose/union_find.hpp"
 #include "spectralpose/topology.hpp"
 
 #include <algorithm>
@@ -19,27 +20,6 @@ void check_arrays(std::int64_t n, const std::int64_t* faces, std::int64_t m) {
     }
   }
 }
-
-struct UnionFind {
-  std::vector<std::int64_t> parent;
-  explicit UnionFind(std::int64_t n) : parent(static_cast<std::size_t>(n)) {
-    std::iota(parent.begin(), parent.end(), 0);
-  }
-  std::int64_t find(std::int64_t x) {
-    while (parent[x] != x) {
-      parent[x] = parent[parent[x]];
-      x = parent[x];
-    }
-    return x;
-  }
-  void unite(std::int64_t a, std::int64_t b) {
-    a = find(a);
-    b = find(b);
-    if (a == b) return;
-    if (a < b) std::swap(a, b);  // smaller index is the root: deterministic
-    parent[a] = b;
-  }
-};
 
 }  // namespace
 

@@ -40,7 +40,7 @@ import numpy as np
 from .errors import InvalidMeshError, MeshFileError, MeshQualityWarning
 from .mesh import Mesh
 
-__all__ = ["SUPPORTED_EXTENSIONS", "load_mesh", "save_mesh"]
+__all__ = ["SUPPORTED_EXTENSIONS", "load_mesh", "save_mesh", "save_polyline"]
 
 #: File extensions understood by :func:`load_mesh` and :func:`save_mesh` (case-insensitive).
 SUPPORTED_EXTENSIONS: tuple[str, ...] = (".obj", ".off", ".ply")
@@ -1214,6 +1214,24 @@ def _write_atomic(path: Path, payload: bytes) -> None:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
         raise
+
+
+def save_polyline(path: PathLike, points: np.ndarray, edges: np.ndarray, *, comment: str) -> Path:
+    """Write points as OBJ ``v`` lines and edges as ``l`` polyline elements, atomically.
+
+    Parameters
+    ----------
+    points : (j, 3) float array_like
+    edges : (e, 2) int array_like, 0-based indices into ``points``
+    comment : str
+        First line (``# comment``).
+    """
+    path = Path(path)
+    lines = [f"# {comment}"]
+    lines += [f"v {x:.9g} {y:.9g} {z:.9g}" for x, y, z in np.asarray(points, dtype=float)]
+    lines += [f"l {a + 1} {b + 1}" for a, b in np.asarray(edges, dtype=np.int64)]
+    _write_atomic(path, ("\n".join(lines) + "\n").encode("ascii"))
+    return path
 
 
 def save_mesh(

@@ -89,11 +89,9 @@ class Joints:
 
     def to_obj(self, path: str | Path) -> Path:
         """Joints as OBJ vertices and bones as ``l`` polyline elements."""
-        path = Path(path)
-        lines = [f"v {x:.9g} {y:.9g} {z:.9g}" for x, y, z in self.positions]
-        lines += [f"l {p + 1} {c + 1}" for p, c in self.bones]
-        path.write_text("# spectralpose joints\n" + "\n".join(lines) + "\n")
-        return path
+        from .io import save_polyline
+
+        return save_polyline(path, self.positions, self.bones, comment="spectralpose joints")
 
     def save(self, path: str | Path) -> Path:
         path = Path(path)

@@ -224,11 +224,9 @@ class Skeleton:
 
     def to_obj(self, path: str | Path) -> Path:
         """Write the skeleton as an OBJ polyline (``v`` per node, ``l`` per edge)."""
-        path = Path(path)
-        lines = [f"v {x:.9g} {y:.9g} {z:.9g}" for x, y, z in self.nodes]
-        lines += [f"l {a + 1} {b + 1}" for a, b in self.edges]
-        path.write_text("# spectralpose skeleton\n" + "\n".join(lines) + "\n")
-        return path
+        from ..io import save_polyline
+
+        return save_polyline(path, self.nodes, self.edges, comment="spectralpose skeleton")
 
     def save(self, path: str | Path) -> Path:
         """Write to ``.npz`` (arrays) with ``info`` as JSON inside; no pickle."""
