@@ -15,6 +15,7 @@ from typing import Literal
 
 import numpy as np
 from scipy.spatial import cKDTree
+from threadpoolctl import threadpool_limits
 
 from .correspondence import (
     DEFAULT_SCHEDULES,
@@ -238,8 +239,6 @@ def _prepare(mesh: Mesh, i: int) -> Mesh:
 def _spectrum_and_curvature(
     mesh: Mesh, k: int, k_smooth: int | None
 ) -> tuple[Spectrum, np.ndarray]:
-    from threadpoolctl import threadpool_limits
-
     with threadpool_limits(1):
         op = LaplaceOperator(mesh)
         spec = op.spectrum(k)
@@ -252,18 +251,10 @@ def _spectrum_and_curvature(
 def _match(
     reference: Spectrum, pose: Spectrum, ref_mesh: Mesh, pose_mesh: Mesh, schedules: tuple
 ) -> Correspondence:
-    from threadpoolctl import threadpool_limits
-
     with threadpool_limits(1):
         return spectral_correspondence(
             reference, pose, reference_mesh=ref_mesh, pose_mesh=pose_mesh, schedules=schedules
         )
-
-
-def threadpool_limits_1():
-    from threadpoolctl import threadpool_limits
-
-    return threadpool_limits(1)
 
 
 def _map(fn, args: list[tuple], jobs: int) -> list:
@@ -390,7 +381,7 @@ def analyze_poses(
         orientation[p] = map_orientation(poses[reference], poses[p], correspondence[p])
     mirrored = [p for p in others if orientation[p] < MIRRORED_BELOW]
     if mirrored:
-        with threadpool_limits_1():
+        with threadpool_limits(1):
             sym = intrinsic_symmetry(ref_spec, poses[reference])
         if sym is not None:
             for p in mirrored:
@@ -405,7 +396,8 @@ def analyze_poses(
     cmin, cmax = carried.min(axis=0), carried.max(axis=0)
     ref_mesh = poses[reference]
     positions = [poses[p].vertices[correspondence[p]] / scale[p] for p in others]
-    residual = rigid_fit_residuals(ref_mesh, positions, size=neighbourhood).max(axis=0)
+    with threadpool_limits(1):  # deterministic whatever the BLAS thread count
+        residual = rigid_fit_residuals(ref_mesh, positions, size=neighbourhood).max(axis=0)
     sig = residual if signal == "rigidity_residual" else cmax - cmin
     thr = otsu_threshold(sig, weights=ref_spec.mass) if threshold is None else float(threshold)
     parts, art = segment_parts(
