@@ -225,15 +225,7 @@ def _prepare(mesh: Mesh, i: int) -> Mesh:
             f"meshes[{i}]: expected a spectralpose.Mesh (got {type(mesh).__name__}); "
             "load it with spectralpose.load_mesh"
         )
-    topo = mesh.report.topology
-    if topo is not None and (topo.n_components > 1 or topo.n_unreferenced_vertices):
-        warnings.warn(
-            f"meshes[{i}]: {topo.n_components} components; analysing the largest",
-            MeshQualityWarning,
-            stacklevel=3,
-        )
-        return mesh.largest_component().mesh
-    return mesh
+    return mesh.main_component(what=f"meshes[{i}]")
 
 
 def _spectrum_and_curvature(

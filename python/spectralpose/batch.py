@@ -538,20 +538,6 @@ def collect_items(
 
 
 # --- the pipeline of one item -------------------------------------------------------------------
-def _prepare(mesh: Any, i: int) -> Any:
-    from .errors import MeshQualityWarning
-
-    topo = mesh.report.topology
-    if topo is not None and (topo.n_components > 1 or topo.n_unreferenced_vertices):
-        warnings.warn(
-            f"{mesh.name}: {topo.n_components} components; analysing the largest",
-            MeshQualityWarning,
-            stacklevel=2,
-        )
-        return mesh.largest_component().mesh
-    return mesh
-
-
 def rand_index(a: np.ndarray, b: np.ndarray) -> float:
     """Rand index of two labelings of the same items (1 = identical partitions)."""
     a = np.asarray(a)
@@ -773,7 +759,7 @@ def analyze_files(
             n = len(sources)
             if n < 2:
                 ref = 0
-        meshes = [_prepare(m, i) for i, m in enumerate(loaded)]
+        meshes = [m.main_component(what=m.name or f"meshes[{i}]") for i, m in enumerate(loaded)]
         inputs = [
             {
                 "path": p,
@@ -995,23 +981,7 @@ def run_item(
     t0 = time.perf_counter()
     items_dir = Path(out) / "items"
     final = items_dir / item.id
-    record: dict[str, Any] = {
-        "item": item.id,
-        "status": "failed",
-        "computed": True,
-        "kind": item.kind,
-        "label": item.label,
-        "inputs": list(item.paths),
-        "n_meshes": len(item.paths),
-        "folder": f"items/{item.id}",
-        "seconds": 0.0,
-        "timings": {},
-        "error": None,
-        "failed_inputs": [],
-        "params_hash": None,
-        "worker": f"{socket.gethostname()}:{os.getpid()}",
-        "finished": None,
-    }
+    record = _failed_record(item, worker=f"{socket.gethostname()}:{os.getpid()}")
     tmp: Path | None = None
     try:
         digests = [file_digest(p) for p in item.paths]
@@ -1072,7 +1042,14 @@ def _worker_init() -> None:  # pragma: no cover - runs in the worker processes
             ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
 
 
-def _crashed(item: BatchItem, exc: BaseException) -> dict[str, Any]:
+def _failed_record(
+    item: BatchItem,
+    *,
+    worker: str | None = None,
+    error: dict[str, str] | None = None,
+    finished: str | None = None,
+) -> dict[str, Any]:
+    """The summary record of an item before (or instead of) its computation: status "failed"."""
     return {
         "item": item.id,
         "status": "failed",
@@ -1084,12 +1061,17 @@ def _crashed(item: BatchItem, exc: BaseException) -> dict[str, Any]:
         "folder": f"items/{item.id}",
         "seconds": 0.0,
         "timings": {},
-        "error": {"type": type(exc).__name__, "message": str(exc) or "worker crashed"},
+        "error": error,
         "failed_inputs": [],
         "params_hash": None,
-        "worker": None,
-        "finished": _now(),
+        "worker": worker,
+        "finished": finished,
     }
+
+
+def _crashed(item: BatchItem, exc: BaseException) -> dict[str, Any]:
+    error = {"type": type(exc).__name__, "message": str(exc) or "worker crashed"}
+    return _failed_record(item, error=error, finished=_now())
 
 
 def _largest_first(items: Sequence[BatchItem]) -> list[BatchItem]:

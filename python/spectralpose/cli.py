@@ -89,20 +89,8 @@ def _label_for(path: Path, labels: dict[str, str], tsv: Path) -> str | None:
     return labels.get(rel)
 
 
-def _prepare(mesh: Mesh) -> Mesh:
-    topo = mesh.report.topology
-    if topo is not None and (topo.n_components > 1 or topo.n_unreferenced_vertices):
-        warnings.warn(
-            f"{mesh.name}: using the largest of {topo.n_components} components",
-            UserWarning,
-            stacklevel=2,
-        )
-        return mesh.largest_component().mesh
-    return mesh
-
-
 def _dna_of(mesh: Mesh, n: int) -> dict[str, np.ndarray]:
-    spec = laplace_spectrum(_prepare(mesh), max(n, 2))
+    spec = laplace_spectrum(mesh.main_component(what=mesh.name or "mesh"), max(n, 2))
     return {
         "lambda1": shape_dna(spec, n, normalization="lambda1"),
         "area": shape_dna(spec, n, normalization="area"),

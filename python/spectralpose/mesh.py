@@ -645,6 +645,19 @@ class Mesh:
         areas = np.bincount(label, weights=self.face_areas)
         return self._component(label == int(np.argmax(areas)))
 
+    def main_component(self, *, what: str = "mesh") -> Mesh:
+        """This mesh if it is one component without stray vertices, else its largest component
+        (with a :class:`MeshQualityWarning` naming ``what``) — the pipeline's default policy."""
+        topo = self.report.topology
+        if topo is None or (topo.n_components <= 1 and not topo.n_unreferenced_vertices):
+            return self
+        warnings.warn(
+            f"{what}: {topo.n_components} components; analysing the largest",
+            MeshQualityWarning,
+            stacklevel=3,
+        )
+        return self.largest_component().mesh
+
     def _component(self, face_mask: np.ndarray) -> Component:
         face_index = np.flatnonzero(face_mask)
         sub = self.faces[face_index]

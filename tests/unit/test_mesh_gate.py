@@ -181,3 +181,15 @@ def test_zoo_in_subprocess_never_crashes():
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == "ok"
+
+
+def test_main_component_policy():
+    single = Mesh.from_arrays(*octahedron())
+    assert single.main_component() is single
+    v1, f1 = octahedron()
+    v2, f2 = octahedron((5.0, 0.0, 0.0))
+    with pytest.warns(MeshQualityWarning):
+        two = Mesh.from_arrays(np.vstack([v1, 2.0 * v2]), np.vstack([f1, f2 + 6]))
+    with pytest.warns(MeshQualityWarning, match=r"pose 3: 2 components; analysing the largest"):
+        main = two.main_component(what="pose 3")
+    np.testing.assert_array_equal(main.vertices, two.vertices[6:])
