@@ -4,7 +4,7 @@ from importlib.metadata import PackageNotFoundError, version
 
 from .analysis import AnalysisParameters, DifferentModelWarning, PoseAnalysis, analyze_poses
 from .correspondence import Correspondence, spectral_correspondence
-from .curvature import mean_curvature, spectral_lowpass
+from .curvature import mean_curvature, smoothed_mean_curvature, spectral_lowpass
 from .dna import (
     RetrievalScores,
     retrieval_scores,
@@ -97,6 +97,7 @@ __all__ = [
     "shape_dna",
     "shape_dna_distance",
     "shape_dna_distances",
+    "smoothed_mean_curvature",
     "spectral_correspondence",
     "spectral_embedding",
     "spectral_lowpass",

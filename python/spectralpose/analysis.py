@@ -24,7 +24,7 @@ from .correspondence import (
     map_orientation,
     spectral_correspondence,
 )
-from .curvature import mean_curvature, spectral_lowpass
+from .curvature import mean_curvature, smoothed_mean_curvature
 from .dna import shape_dna, shape_dna_distance
 from .errors import MeshQualityWarning, SpectralPoseWarning
 from .mesh import Mesh
@@ -36,6 +36,7 @@ __all__ = ["AnalysisParameters", "PoseAnalysis", "analyze_poses"]
 log = logging.getLogger(__name__)
 
 Signal = Literal["rigidity_residual", "curvature_range"]
+Smoothing = Literal["heat", "scalar"]
 
 #: Shape-DNA distance (area form, index-weighted, 10 values) relative to the reference's own
 #: weighted DNA norm above which two "poses" are probably different models. Measured: within
@@ -60,6 +61,7 @@ class AnalysisParameters:
     reference: int = 0
     schedules: tuple[tuple[int, int], ...] = DEFAULT_SCHEDULES
     k_smooth: int | None = 130
+    curvature_smoothing: Smoothing = "heat"
     signal: Signal = "curvature_range"
     threshold: float | None = None
     min_part_fraction: float = 0.01
@@ -79,8 +81,9 @@ class PoseAnalysis:
         ``correspondence[p][i]`` is the vertex of pose ``p`` matched to reference vertex ``i``
         (identity for the reference).
     mean_curvature : list of (n_p,) float64 ndarray
-        Smoothed signed mean curvature of each pose (Eq. 2 + low-pass on ``k_smooth`` pairs),
-        scaled to the reference's size (curvature × √(area_p / area_ref)).
+        Smoothed signed mean curvature of each pose (Eq. 2 + low-pass on ``k_smooth`` pairs, see
+        :func:`~spectralpose.curvature.smoothed_mean_curvature`), scaled to the reference's
+        size (curvature × √(area_p / area_ref)).
     curvature_min, curvature_max, curvature_range : (n_ref,) float64 ndarray
         Over all poses, at the matched vertices (Section 5).
     rigidity_residual : (n_ref,) float64 ndarray
@@ -229,14 +232,15 @@ def _prepare(mesh: Mesh, i: int) -> Mesh:
 
 
 def _spectrum_and_curvature(
-    mesh: Mesh, k: int, k_smooth: int | None
+    mesh: Mesh, k: int, k_smooth: int | None, smoothing: Smoothing
 ) -> tuple[Spectrum, np.ndarray]:
     with threadpool_limits(1):
         op = LaplaceOperator(mesh)
         spec = op.spectrum(k)
-        h = mean_curvature(mesh, operator=op)
         if k_smooth:
-            h = spectral_lowpass(h, spec, k_smooth)
+            h = smoothed_mean_curvature(mesh, spec, k_smooth, smoothing=smoothing, operator=op)
+        else:
+            h = mean_curvature(mesh, operator=op)
     return spec, h
 
 
@@ -263,6 +267,7 @@ def analyze_poses(
     reference: int = 0,
     schedules: tuple[tuple[int, int], ...] = DEFAULT_SCHEDULES,
     k_smooth: int | None = 130,
+    curvature_smoothing: Smoothing = "heat",
     signal: Signal = "curvature_range",
     threshold: float | None = None,
     min_part_fraction: float = 0.01,
@@ -281,6 +286,14 @@ def analyze_poses(
         Correspondence refinement schedules (see :func:`spectral_correspondence`).
     k_smooth : int or None
         Low-pass of the mean curvature (paper default 130; None: unsmoothed).
+    curvature_smoothing : {"heat", "scalar"}
+        ``"heat"`` diffuses the mean-curvature normal and the normal before projecting them,
+        ``"scalar"`` low-passes the projected ``H`` (the paper read literally); see
+        :func:`~spectralpose.curvature.smoothed_mean_curvature`. Measured through the
+        registration-free maps, ``"heat"`` / ``"scalar"``: Spearman vs the oracle range on
+        Sumner's horse 0.88 / 0.74, its decimated poses 0.80 / 0.52, the cat 0.61 / 0.41; CraGL
+        AUC cheburashka 0.63 / 0.57, cylinder 0.89 / 0.88, cube 0.49 / 0.49; procedural figures
+        0.71–0.83 / 0.70–0.72 (before the failed-map retry; measured figures in the README).
     signal : {"curvature_range", "rigidity_residual"}
         Which articulation signal classifies the vertices (both are always computed). The
         paper's curvature range is the default: measured through the registration-free
@@ -319,8 +332,20 @@ def analyze_poses(
         )
     jobs = int(jobs) if jobs else min(4, os.cpu_count() or 1)
     schedules = tuple((int(k), int(st)) for k, st in schedules)
+    if curvature_smoothing not in ("heat", "scalar"):
+        raise ValueError(
+            f"curvature_smoothing: unknown {curvature_smoothing!r}; use 'heat' or 'scalar'"
+        )
     params = AnalysisParameters(
-        reference, schedules, k_smooth, signal, threshold, min_part_fraction, neighbourhood, jobs
+        reference,
+        schedules,
+        k_smooth,
+        curvature_smoothing,
+        signal,
+        threshold,
+        min_part_fraction,
+        neighbourhood,
+        jobs,
     )
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
@@ -332,7 +357,9 @@ def analyze_poses(
             f"schedules/k_smooth: {k} eigenpairs need more vertices than the smallest pose has "
             f"({small}); lower them"
         )
-    results = _map(_spectrum_and_curvature, [(m, k, k_smooth) for m in poses], jobs)
+    results = _map(
+        _spectrum_and_curvature, [(m, k, k_smooth, curvature_smoothing) for m in poses], jobs
+    )
     spectra = [r[0] for r in results]
     timings["spectra_curvature"] = time.perf_counter() - t0
 

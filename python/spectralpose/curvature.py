@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse as sp
 
 from .mesh import Mesh
 from .spectrum import LaplaceOperator, Spectrum
 
-__all__ = ["mean_curvature", "spectral_lowpass", "vertex_normals"]
+__all__ = ["mean_curvature", "smoothed_mean_curvature", "spectral_lowpass", "vertex_normals"]
 
 
 def vertex_normals(mesh: Mesh) -> np.ndarray:
@@ -29,9 +30,77 @@ def mean_curvature(mesh: Mesh, *, operator: LaplaceOperator | None = None) -> np
     (``H = 1/r`` on a sphere of radius r with outward faces). Boundary vertices get the same
     formula (their mean-curvature normal includes the boundary term, so treat them with care).
     """
+    return 0.5 * np.einsum("ij,ij->i", _curvature_normal(mesh, operator), vertex_normals(mesh))
+
+
+def _curvature_normal(mesh: Mesh, operator: LaplaceOperator | None) -> np.ndarray:
     op = operator if operator is not None else LaplaceOperator(mesh)
-    k = (op.stiffness @ mesh.vertices) / op.mass[:, None]
-    return 0.5 * np.einsum("ij,ij->i", k, vertex_normals(mesh))
+    return (op.stiffness @ mesh.vertices) / op.mass[:, None]
+
+
+#: Heat time of :func:`smoothed_mean_curvature`'s vector diffusion, as a fraction of the area
+#: (diffusion length √(4t) ≈ 0.11·√area). Measured through the registration-free maps, heat
+#: time 1e-3 / 1.5e-3 / 2e-3 / 3e-3 / 5e-3 (– not measured):
+#:   Spearman vs the oracle range, Sumner horse        0.85 / 0.87 / –    / 0.88 / –
+#:   the same with every non-reference pose decimated  0.74 / 0.77 / –    / 0.80 / –
+#:   Sumner cat                                        –    / 0.59 / 0.61 / 0.61 / 0.57
+#:   CraGL cheburashka AUC (articulated vertices)      –    / 0.65 / 0.65 / 0.63 / 0.61
+#: 3e-3 keeps the decimated horse within 0.1 of the original; ``"scalar"``: 0.74 / 0.52 / 0.41
+#: / 0.57 on the same four.
+HEAT_TIME = 3e-3
+
+
+def smoothed_mean_curvature(
+    mesh: Mesh,
+    spectrum: Spectrum,
+    k_smooth: int | None = None,
+    *,
+    smoothing: str = "heat",
+    heat_time: float = HEAT_TIME,
+    operator: LaplaceOperator | None = None,
+) -> np.ndarray:
+    """Signed mean curvature low-passed on the first ``k_smooth`` eigenfunctions, (n,) float64.
+
+    ``smoothing="scalar"`` is the paper's recipe read literally: Eq. (2)'s ``H`` per vertex, then
+    :func:`spectral_lowpass`. ``smoothing="heat"`` (the default) first diffuses the
+    mean-curvature normal ``K = M⁻¹ L p`` and the vertex normal ``n`` as vector fields for a
+    heat time ``t = heat_time · area`` (one implicit step, ``(M + t L) u = M u₀``), projects,
+    ``H = ½ ⟨K_t, n_t / ‖n_t‖⟩``, and then low-passes. The per-vertex projection of a noisy
+    ``K`` on a noisy normal is what depends on the triangulation; the diffusion removes it on a
+    scale fixed by the area, not by the edge length. Measured (true correspondence, Sumner
+    horse, every non-reference pose decimated to half its faces): Spearman correlation of the
+    decimated and the original poses' curvature ranges 0.92 with ``"heat"``, 0.63 with
+    ``"scalar"``; through the registration-free maps see :func:`~spectralpose.analyze_poses`.
+
+    Parameters
+    ----------
+    mesh : Mesh
+    spectrum : Spectrum of ``mesh``
+    k_smooth : int, optional
+        Eigenfunctions kept (default: all of ``spectrum``).
+    smoothing : {"heat", "scalar"}
+    heat_time : float
+        Diffusion time as a fraction of the surface area (``"heat"`` only; > 0).
+    operator : LaplaceOperator, optional
+        Reused if given (its stiffness and mass).
+    """
+    if smoothing not in ("heat", "scalar"):
+        raise ValueError(f"smoothing: unknown {smoothing!r}; use 'heat' or 'scalar'")
+    if not heat_time > 0:
+        raise ValueError(f"heat_time: must be positive (got {heat_time})")
+    op = operator if operator is not None else LaplaceOperator(mesh)
+    k = _curvature_normal(mesh, op)
+    n = vertex_normals(mesh)
+    if smoothing == "heat":
+        from .spectrum import _Factorization
+
+        t = heat_time * op.area
+        step = _Factorization((sp.diags(op.mass) + t * op.stiffness).tocsr(), "auto")
+        kn = step.solve(op.mass[:, None] * np.hstack([k, n]))
+        k, n = kn[:, :3], kn[:, 3:]
+        norm = np.linalg.norm(n, axis=1, keepdims=True)
+        n = n / np.where(norm > 0, norm, 1.0)
+    return spectral_lowpass(0.5 * np.einsum("ij,ij->i", k, n), spectrum, k_smooth)
 
 
 def spectral_lowpass(
