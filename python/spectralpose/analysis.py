@@ -103,6 +103,9 @@ class PoseAnalysis:
         one is found).
     timings : dict of str to float
         Seconds per stage.
+    spectra : list of Spectrum or None
+        The poses' spectra the analysis computed (``max(k_final, k_smooth)`` pairs each), for
+        reuse (Shape-DNA, skeleton field); not saved, None after :meth:`load`.
     """
 
     meshes: list[Mesh]
@@ -119,6 +122,7 @@ class PoseAnalysis:
     orientation: np.ndarray
     parameters: AnalysisParameters = field(default_factory=AnalysisParameters)
     timings: dict = field(default_factory=dict)
+    spectra: list[Spectrum] | None = field(default=None, repr=False)
 
     @property
     def reference(self) -> Mesh:
@@ -439,4 +443,5 @@ def analyze_poses(
         orientation=orientation,
         parameters=params,
         timings=timings,
+        spectra=spectra,
     )

@@ -283,6 +283,17 @@ def params_hash(parameters: BatchParameters, digests: Sequence[str], kind: str) 
     return hashlib.sha256(payload.encode()).hexdigest()
 
 
+def _truncated(spectrum: Any, k: int) -> Any:
+    """The first ``k`` eigenpairs of a spectrum (same mass, area and kernel)."""
+    from dataclasses import replace
+
+    return replace(
+        spectrum,
+        eigenvalues=spectrum.eigenvalues[:k].copy(),
+        eigenvectors=np.ascontiguousarray(spectrum.eigenvectors[:, :k]),
+    )
+
+
 def _now() -> str:
     return datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
 
@@ -621,10 +632,10 @@ class _Steps:
 
 def analyze_steps(n_files: int, *, figures: bool = True) -> list[str]:
     """The stage names :func:`analyze_files` reports through ``progress``, in order."""
-    steps = ["load", "spectra"]
+    steps = ["load"]
     if n_files >= 2:
-        steps.append("pose analysis")
-    steps += ["skeleton", "joints"]
+        steps.append("pose analysis")  # its spectra are reused by the next stage
+    steps += ["spectra", "skeleton", "joints"]
     if figures:
         steps.append("figures")
     steps.append("report")
@@ -772,7 +783,6 @@ def analyze_files(
             }
             for i, p in enumerate(sources)
         ]
-        steps("spectra")
         k_need = max(params.k, params.n_dna)
         small = min(m.n_vertices for m in meshes)
         if k_need >= small:
@@ -780,7 +790,21 @@ def analyze_files(
                 f"k: {k_need} eigenpairs need more vertices than the smallest mesh has "
                 f"({small}); lower --k"
             )
-        spectra = [laplace_spectrum(m, k_need) for m in meshes]
+        analysis = None
+        if n >= 2:
+            from .analysis import analyze_poses
+
+            steps("pose analysis")
+            kwargs: dict[str, Any] = {"reference": ref, "k_smooth": params.k_smooth, "jobs": jobs}
+            analysis = analyze_poses(meshes, **kwargs)
+        steps("spectra")
+        if analysis is not None and analysis.spectra is not None and all(
+            s.k >= k_need for s in analysis.spectra
+        ):
+            # the analysis' spectra (same meshes, more pairs): truncated, not recomputed
+            spectra = [_truncated(s, k_need) for s in analysis.spectra]
+        else:
+            spectra = [laplace_spectrum(m, k_need) for m in meshes]
         (out / "spectra").mkdir(exist_ok=True)
         spectrum_files = []
         for name, s in zip(names, spectra, strict=True):
@@ -796,13 +820,7 @@ def analyze_files(
             "reference_name": names[ref],
             "n_vertices": [m.n_vertices for m in meshes],
         }
-        analysis = None
-        if n >= 2:
-            from .analysis import analyze_poses
-
-            steps("pose analysis")
-            kwargs: dict[str, Any] = {"reference": ref, "k_smooth": params.k_smooth, "jobs": jobs}
-            analysis = analyze_poses(meshes, **kwargs)
+        if analysis is not None:
             analysis.save(out / "analysis.npz")
             files["analysis"] = "analysis.npz"
             summary.update(
