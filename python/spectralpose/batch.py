@@ -798,8 +798,10 @@ def analyze_files(
             kwargs: dict[str, Any] = {"reference": ref, "k_smooth": params.k_smooth, "jobs": jobs}
             analysis = analyze_poses(meshes, **kwargs)
         steps("spectra")
-        if analysis is not None and analysis.spectra is not None and all(
-            s.k >= k_need for s in analysis.spectra
+        if (
+            analysis is not None
+            and analysis.spectra is not None
+            and all(s.k >= k_need for s in analysis.spectra)
         ):
             # the analysis' spectra (same meshes, more pairs): truncated, not recomputed
             spectra = [_truncated(s, k_need) for s in analysis.spectra]
