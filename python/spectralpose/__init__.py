@@ -2,7 +2,13 @@
 
 from importlib.metadata import PackageNotFoundError, version
 
-from .analysis import AnalysisParameters, DifferentModelWarning, PoseAnalysis, analyze_poses
+from .analysis import (
+    AnalysisParameters,
+    DifferentModelWarning,
+    MapQualityWarning,
+    PoseAnalysis,
+    analyze_poses,
+)
 from .correspondence import Correspondence, spectral_correspondence
 from .curvature import mean_curvature, smoothed_mean_curvature, spectral_lowpass
 from .dna import (
@@ -61,6 +67,7 @@ __all__ = [
     "InvalidMeshError",
     "Joints",
     "LaplaceOperator",
+    "MapQualityWarning",
     "Mesh",
     "MeshFileError",
     "MeshProblem",

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import logging
 import os
@@ -31,7 +32,7 @@ from .mesh import Mesh
 from .rigidity import otsu_threshold, rigid_fit_residuals, segment_parts
 from .spectrum import LaplaceOperator, Spectrum
 
-__all__ = ["AnalysisParameters", "PoseAnalysis", "analyze_poses"]
+__all__ = ["AnalysisParameters", "MapQualityWarning", "PoseAnalysis", "analyze_poses"]
 
 log = logging.getLogger(__name__)
 
@@ -48,6 +49,24 @@ DIFFERENT_MODEL_RTOL = 0.22
 #: A pose's map counts as mirrored when its orientation (area-weighted, +1 direct, −1 mirror)
 #: is below this; maps in between are partly mirrored and composing them would break the rest.
 MIRRORED_BELOW = -0.5
+
+
+#: A pose's map is retried when its :func:`~spectralpose.correspondence.map_distortion` exceeds
+#: this multiple of the median over the poses (three or more). Measured: within Sumner's horse
+#: and its decimated poses the largest is 1.24× the median, Sumner's cat-04 (a 180° tail twist
+#: that the sign search misses: 28% of its vertices matched) 2.1×.
+RETRY_DISTORTION = 1.5
+
+#: Rotation angles tried in a near-degenerate eigenspace pair on a retry (with the sign search,
+#: which covers the quarter turns, they sample O(2) every 22.5°).
+RETRY_ANGLES = (0.0, np.pi / 8, np.pi / 4, 3 * np.pi / 8)
+
+#: Two eigenvalues closer than this (relative) form a near-degenerate pair on a retry.
+RETRY_PAIR_RTOL = 0.05
+
+
+class MapQualityWarning(SpectralPoseWarning):
+    """A pose's correspondence to the reference looks unreliable (its map distortion)."""
 
 
 class DifferentModelWarning(SpectralPoseWarning):
@@ -97,6 +116,9 @@ class PoseAnalysis:
         The threshold applied to ``parameters.signal`` (Otsu's split unless given).
     shape_dna_distance : (N,) float64 ndarray
         Relative Shape-DNA distance of each pose to the reference.
+    map_distortion : (N,) float64 ndarray
+        :func:`~spectralpose.correspondence.map_distortion` of each pose's map (0 for the
+        reference); maps far above the median are retried and, if still far, warned about.
     orientation : (N,) float64 ndarray
         :func:`~spectralpose.correspondence.map_orientation` of each pose's map (+1 direct,
         −1 mirrored; mirrored maps are composed with the reference's intrinsic symmetry when
@@ -120,6 +142,7 @@ class PoseAnalysis:
     threshold: float
     shape_dna_distance: np.ndarray
     orientation: np.ndarray
+    map_distortion: np.ndarray
     parameters: AnalysisParameters = field(default_factory=AnalysisParameters)
     timings: dict = field(default_factory=dict)
     spectra: list[Spectrum] | None = field(default=None, repr=False)
@@ -177,6 +200,7 @@ class PoseAnalysis:
             "parts",
             "shape_dna_distance",
             "orientation",
+            "map_distortion",
         ):
             arrays[name] = getattr(self, name)
         meta = {
@@ -216,6 +240,9 @@ class PoseAnalysis:
                 threshold=float(meta["threshold"]),
                 shape_dna_distance=d["shape_dna_distance"],
                 orientation=d["orientation"],
+                map_distortion=d["map_distortion"]
+                if "map_distortion" in d
+                else np.full(n, np.nan),  # written before 0.2
                 parameters=AnalysisParameters(
                     **{
                         **meta["parameters"],
@@ -255,6 +282,107 @@ def _match(
         return spectral_correspondence(
             reference, pose, reference_mesh=ref_mesh, pose_mesh=pose_mesh, schedules=schedules
         )
+
+
+def _rotated(spectrum: Spectrum, pairs: tuple[int, ...], angles: tuple[float, ...]) -> Spectrum:
+    """The spectrum with each pair ``(i, i+1)`` of non-constant eigenvectors rotated."""
+    from dataclasses import replace
+
+    v = spectrum.eigenvectors.copy()
+    for i, t in zip(pairs, angles, strict=True):
+        a, b = spectrum.n_zero + i, spectrum.n_zero + i + 1
+        c, s = np.cos(t), np.sin(t)
+        v[:, a] = c * spectrum.eigenvectors[:, a] - s * spectrum.eigenvectors[:, b]
+        v[:, b] = s * spectrum.eigenvectors[:, a] + c * spectrum.eigenvectors[:, b]
+    return replace(spectrum, eigenvectors=v)
+
+
+def _near_degenerate_pairs(reference: Spectrum, pose: Spectrum, d: int) -> list[int]:
+    """Non-overlapping pairs ``(i, i+1)`` among the first ``d`` non-constant eigenvalues lying
+    within :data:`RETRY_PAIR_RTOL` of each other in either spectrum (at most two)."""
+    pairs: list[int] = []
+    for s in (reference, pose):
+        lam = s.eigenvalues[s.n_zero : s.n_zero + d]
+        for i in range(lam.size - 1):
+            if lam[i + 1] - lam[i] < RETRY_PAIR_RTOL * lam[i + 1]:
+                pairs.append(i)
+    out: list[int] = []
+    for i in sorted(set(pairs)):
+        if not out or i > out[-1] + 1:
+            out.append(i)
+    return out[:2]
+
+
+def _rematch(
+    reference: Spectrum,
+    pose: Spectrum,
+    ref_mesh: Mesh,
+    pose_mesh: Mesh,
+    schedules: tuple,
+    d_init: int,
+    pairs: tuple[int, ...],
+    angles: tuple[float, ...],
+) -> Correspondence:
+    with threadpool_limits(1):
+        return spectral_correspondence(
+            reference,
+            _rotated(pose, pairs, angles) if pairs else pose,
+            reference_mesh=ref_mesh,
+            pose_mesh=pose_mesh,
+            schedules=schedules,
+            d_init=d_init,
+        )
+
+
+def _retry_failed_maps(
+    matched: list[Correspondence],
+    others: list[int],
+    spectra: list[Spectrum],
+    poses: list[Mesh],
+    reference: int,
+    schedules: tuple,
+    jobs: int,
+) -> list[Correspondence]:
+    """Maps whose distortion is far above the median get a wider initial search.
+
+    The sign search fails when a pose mixes two eigenfunctions with close eigenvalues by a
+    rotation that is not a quarter turn (measured: Sumner's cat-04). The retry searches one
+    more eigenfunction and rotations of near-degenerate pairs; the lowest-distortion map wins.
+    """
+    dist = np.array([c.distortion for c in matched])
+    if len(others) < 3:
+        return matched
+    med = float(np.median(dist))
+    bad = [j for j in range(len(others)) if dist[j] > RETRY_DISTORTION * med]
+    if not bad:
+        return matched
+    d_init = 5  # spectral_correspondence's default is 4
+    tasks, owner = [], []
+    for j in bad:
+        pose = spectra[others[j]]
+        pairs = tuple(_near_degenerate_pairs(spectra[reference], pose, d_init))
+        grids = itertools.product(RETRY_ANGLES, repeat=len(pairs)) if pairs else [()]
+        for angles in grids:
+            tasks.append(
+                (spectra[reference], pose, poses[reference], poses[others[j]], schedules)
+                + (d_init, pairs, tuple(angles))
+            )
+            owner.append(j)
+    log.info("retrying %d maps with %d wider searches", len(bad), len(tasks))
+    out = list(matched)
+    for j, c in zip(owner, _map(_rematch, tasks, jobs), strict=True):
+        if c.distortion < out[j].distortion:
+            out[j] = c
+    for j in bad:
+        if out[j].distortion > RETRY_DISTORTION * med:
+            warnings.warn(
+                f"meshes[{others[j]}]: its map to the reference stays unreliable (distortion "
+                f"{out[j].distortion:.2f}, median over the poses {med:.2f}); its per-vertex "
+                "signals may be wrong",
+                MapQualityWarning,
+                stacklevel=3,
+            )
+    return out
 
 
 def _map(fn, args: list[tuple], jobs: int) -> list:
@@ -392,10 +520,13 @@ def analyze_poses(
         [(ref_spec, spectra[p], poses[reference], poses[p], schedules) for p in others],
         jobs,
     )
+    matched = _retry_failed_maps(matched, others, spectra, poses, reference, schedules, jobs)
+    distortion = np.zeros(n_poses)
     correspondence: list[np.ndarray] = [np.empty(0, dtype=np.int64)] * n_poses
     correspondence[reference] = np.arange(poses[reference].n_vertices, dtype=np.int64)
     for p, c in zip(others, matched, strict=True):
         correspondence[p] = c.match
+        distortion[p] = c.distortion
     # Mirror images: an intrinsically symmetric model may be matched to its mirror image,
     # which moves every per-vertex signal to the other side of an asymmetric pose. Detect
     # orientation-reversing maps and compose them with the reference's own symmetry.
@@ -441,6 +572,7 @@ def analyze_poses(
         threshold=thr,
         shape_dna_distance=dna_dist,
         orientation=orientation,
+        map_distortion=distortion,
         parameters=params,
         timings=timings,
         spectra=spectra,

@@ -9,7 +9,12 @@ from scipy.stats import rankdata
 from spectralpose import Mesh, laplace_spectrum
 from spectralpose.analysis import DifferentModelWarning, PoseAnalysis, analyze_poses
 from spectralpose.correspondence import map_distortion, spectral_correspondence
-from spectralpose.curvature import mean_curvature, spectral_lowpass
+from spectralpose.curvature import (
+    HEAT_TIME,
+    mean_curvature,
+    smoothed_mean_curvature,
+    spectral_lowpass,
+)
 from spectralpose.embedding import spectral_embedding
 from spectralpose.rigidity import otsu_threshold, segment_parts
 from spectralpose.samples import figure_poses, icosphere, torus
@@ -146,3 +151,52 @@ def test_otsu_and_parts():
 def test_map_distortion_zero_for_identity(figures):
     m = figures[0].mesh
     assert map_distortion(m, m, np.arange(m.n_vertices)) == 0.0
+
+
+def test_smoothed_mean_curvature_modes():
+    sphere = icosphere(4, radius=2.0)
+    spec = laplace_spectrum(sphere, 30)
+    scalar = smoothed_mean_curvature(sphere, spec, 30, smoothing="scalar")
+    np.testing.assert_allclose(scalar, 0.5, rtol=2e-3)
+    # the heat step shrinks the l=1 vector fields by 1/(1 + 2t/r²), t = HEAT_TIME · 4πr²; the
+    # projection on the renormalized normal keeps one factor of it
+    heat = smoothed_mean_curvature(sphere, spec, 30)
+    np.testing.assert_allclose(heat, 0.5 / (1.0 + 8.0 * np.pi * HEAT_TIME), rtol=2e-3)
+    with pytest.raises(ValueError, match="smoothing: unknown"):
+        smoothed_mean_curvature(sphere, spec, 30, smoothing="vector")
+    with pytest.raises(ValueError, match="heat_time: must be positive"):
+        smoothed_mean_curvature(sphere, spec, 30, heat_time=0.0)
+
+
+def test_heat_smoothing_is_less_triangulation_dependent():
+    """One figure meshed on two jittered grids: the heat-smoothed curvature agrees better
+    (measured mean relative difference 0.017–0.019 against 0.027–0.030 for "scalar")."""
+    from scipy.spatial import cKDTree
+
+    from spectralpose.samples import articulated_figure
+
+    a = articulated_figure("rest", kind="quadruped", seed=0).mesh
+    b = articulated_figure("rest", kind="quadruped", seed=12).mesh
+    sa, sb = laplace_spectrum(a, 60), laplace_spectrum(b, 60)
+    j = cKDTree(b.vertices).query(a.vertices)[1]
+    diff = {}
+    for mode in ("heat", "scalar"):
+        ha = smoothed_mean_curvature(a, sa, 60, smoothing=mode)
+        hb = smoothed_mean_curvature(b, sb, 60, smoothing=mode)[j]
+        diff[mode] = np.abs(ha - hb).mean() / np.abs(ha).mean()
+    assert diff["heat"] < 0.025 < diff["scalar"], diff
+
+
+def test_retry_helpers_rotate_within_near_degenerate_pairs():
+    from spectralpose.analysis import _near_degenerate_pairs, _rotated
+
+    sphere = icosphere(3)
+    spec = laplace_spectrum(sphere, 12)
+    # l = 1 at non-constant indices 0-2, l = 2 from 3 on: the non-overlapping pairs (0, 1), (3, 4)
+    assert _near_degenerate_pairs(spec, spec, 5) == [0, 3]
+    rot = _rotated(spec, (0,), (0.3,))
+    v = rot.eigenvectors
+    gram = v.T @ (spec.mass[:, None] * v)
+    np.testing.assert_allclose(gram, np.eye(spec.k), atol=1e-9)  # still M-orthonormal
+    np.testing.assert_array_equal(v[:, 3:], spec.eigenvectors[:, 3:])
+    assert not np.allclose(v[:, 1], spec.eigenvectors[:, 1])
