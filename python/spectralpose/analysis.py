@@ -423,9 +423,9 @@ def analyze_poses(
         ``"scalar"`` low-passes the projected ``H`` (the paper read literally); see
         :func:`~spectralpose.curvature.smoothed_mean_curvature`. Measured through the
         registration-free maps, ``"heat"`` / ``"scalar"``: Spearman vs the oracle range on
-        Sumner's horse 0.88 / 0.74, its decimated poses 0.80 / 0.52, the cat 0.61 / 0.41; CraGL
-        AUC cheburashka 0.63 / 0.57, cylinder 0.89 / 0.88, cube 0.49 / 0.49; procedural figures
-        0.71–0.83 / 0.70–0.72 (before the failed-map retry; measured figures in the README).
+        Sumner's horse 0.88 / 0.74, its decimated poses 0.80 / 0.51; CraGL AUC cheburashka
+        0.60 / 0.57, cube 0.63 / 0.49, cylinder 0.90 / 0.88 (``"scalar"`` figures measured with
+        the previous release's maps; see :data:`~spectralpose.curvature.HEAT_TIME`).
     signal : {"curvature_range", "rigidity_residual"}
         Which articulation signal classifies the vertices (both are always computed). The
         paper's curvature range is the default: measured through the registration-free

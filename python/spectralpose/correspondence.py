@@ -20,7 +20,8 @@ out mirrored; that is expected.
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass, replace
+from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -42,40 +43,47 @@ __all__ = [
 ]
 
 
-#: Up to this dimension a k-d tree beats brute force (measured: 5–16 dims, 2k–8k points).
-KDTREE_MAX_DIM = 16
+#: Up to this dimension a k-d tree (exact) is used; above, a float32 GEMM. Measured on horse
+#: spectral embeddings (1,000–8,431 points): the GEMM is already as fast at 5 dimensions and 5–20×
+#: faster at 9–60 dimensions, where the k-d tree degrades toward brute force.
+KDTREE_MAX_DIM = 4
+
+#: Query rows per GEMM block: the (chunk, n_points) float32 block stays near the L2 cache.
+NN_CHUNK = 128
 
 
 def nearest_neighbors(
-    queries: np.ndarray, points: np.ndarray, *, chunk: int = 2048
+    queries: np.ndarray, points: np.ndarray, *, chunk: int = NN_CHUNK
 ) -> tuple[np.ndarray, np.ndarray]:
     """Euclidean nearest neighbour of every query row among ``points`` rows.
 
-    A k-d tree up to :data:`KDTREE_MAX_DIM` dimensions (exact); above, brute force with a
-    float32 GEMM in chunks (k-d trees degrade to it in 20–100 dimensions), 2.3× faster than
-    float64 measured end to end; near-ties may pick either point.
+    A k-d tree up to :data:`KDTREE_MAX_DIM` dimensions (exact); above, brute force as a float32
+    GEMM: ``argmax_j (q·p_j − ½‖p_j‖²)``, the bias folded into the product by one extra column so
+    that each (chunk, n_points) block is written once and read once by the argmax. Measured on
+    8,431 horse vertices in 60 dimensions: 0.09 s, against 0.2 s for the distance-matrix form
+    and 3 s for a k-d tree. Float32 near-ties (relative distance differences below ~1e-4) may
+    pick either point, which a point map allows.
 
     Returns
     -------
     index : (q,) int64 ndarray
     distance : (q,) float64 ndarray
     """
-    q = np.ascontiguousarray(queries, dtype=np.float64)
-    p = np.ascontiguousarray(points, dtype=np.float64)
-    if q.shape[1] <= KDTREE_MAX_DIM:
+    q = np.asarray(queries, dtype=np.float64)
+    p = np.asarray(points, dtype=np.float64)
+    d = q.shape[1]
+    if d <= KDTREE_MAX_DIM:
         dist, idx = cKDTree(p).query(q)
         return idx.astype(np.int64), dist
-    # float32 GEMM: twice as fast; near-ties may resolve differently, which a point map allows
-    p32 = p.astype(np.float32)
-    pt = np.ascontiguousarray(p32.T)
-    p2 = np.einsum("ij,ij->i", p32, p32)
+    pa = np.empty((d + 1, p.shape[0]), dtype=np.float32)
+    pa[:d] = p.T
+    pa[d] = -0.5 * np.einsum("ij,ij->j", pa[:d], pa[:d])
+    qa = np.empty((q.shape[0], d + 1), dtype=np.float32)
+    qa[:, :d] = q
+    qa[:, d] = 1.0
     idx = np.empty(q.shape[0], dtype=np.int64)
     for s in range(0, q.shape[0], chunk):
-        block = q[s : s + chunk].astype(np.float32)
-        d2 = block @ pt
-        d2 *= -2.0
-        d2 += p2[None, :]
-        idx[s : s + chunk] = np.argmin(d2, axis=1)
+        idx[s : s + chunk] = np.argmax(qa[s : s + chunk] @ pa, axis=1)
     dist = np.linalg.norm(q - p[idx], axis=1)
     return idx, dist
 
@@ -136,18 +144,21 @@ def align_eigenfunctions(
 
 
 def _zoomout(
-    phi_r: np.ndarray, phi_p: np.ndarray, w_r: np.ndarray, match: np.ndarray, ks: list[int]
+    a: np.ndarray, b: np.ndarray, w: np.ndarray, match: np.ndarray, ks: list[int]
 ) -> tuple[np.ndarray, np.ndarray, float]:
     """ZoomOut: alternate functional map and point map while the basis grows through ``ks``.
 
+    ``a`` and ``b`` are the reference's and the pose's bases on their samples, ``w`` the
+    reference samples' weights (summing to 1), ``match`` the current sample map. Returns the
+    sample map, the functional map it was computed with and its mean embedding distance.
     (Weighting the point-map distances by ``1/√λ`` as in Eq. (8) was measured worse.)
     """
     c = np.eye(ks[0])
     res = np.inf
     for k in ks:
-        a = phi_r[:, :k]
-        c = a.T @ (w_r[:, None] * phi_p[match, :k])
-        match, dist = nearest_neighbors(a, phi_p[:, :k] @ c.T)
+        ak = a[:, :k]
+        c = ak.T @ (w[:, None] * b[match, :k])
+        match, dist = nearest_neighbors(ak, b[:, :k] @ c.T)
         res = float(dist.mean())
     return match, c, res
 
@@ -264,8 +275,32 @@ def intrinsic_symmetry(spectrum: Spectrum, mesh: Mesh) -> np.ndarray | None:
 
 #: Refinement schedules tried after the sign search, as (k_final, step). Measured: (60, 4) is
 #: best on Sumner's (near-isometric) horse poses, (40, 2) on CraGL's skinned (stretching)
-#: cheburashka poses, where high frequencies do not transfer; the map distortion picks.
+#: cheburashka poses, where high frequencies do not transfer (and on one horse pose of ten);
+#: the distortion of the sample maps picks.
 DEFAULT_SCHEDULES = ((60, 4), (40, 2))
+
+#: Neighbours per reference sample (3-D, within the reference mesh) of the sample graph on which
+#: :func:`spectral_correspondence` compares its schedules' sample maps by edge-length distortion.
+SAMPLE_GRAPH_NEIGHBORS = 6
+
+
+def _sample_graph_distortion(
+    reference_mesh: Mesh, pose_mesh: Mesh, r: np.ndarray, p: np.ndarray
+) -> Callable[[np.ndarray], float]:
+    """:func:`map_distortion` of a map from reference samples ``r`` to pose samples ``p``, over a
+    graph joining each reference sample to its nearest ones (3-D, within the reference)."""
+    x = reference_mesh.vertices[r]
+    nbr = min(SAMPLE_GRAPH_NEIGHBORS, len(r) - 1)
+    _, nb = cKDTree(x).query(x, k=nbr + 1)
+    ea, eb = np.repeat(np.arange(len(r)), nbr), nb[:, 1:].reshape(-1)
+    length = np.linalg.norm(x[ea] - x[eb], axis=1)
+    y = pose_mesh.vertices[p] * np.sqrt(reference_mesh.area / pose_mesh.area)
+
+    def distortion(match: np.ndarray) -> float:
+        mapped = np.linalg.norm(y[match[ea]] - y[match[eb]], axis=1)
+        return float(np.mean(np.abs(mapped - length)) / np.mean(length))
+
+    return distortion
 
 
 def spectral_correspondence(
@@ -278,7 +313,7 @@ def spectral_correspondence(
     d_init: int = 4,
     n_samples: int = 5000,
     n_probe: int = 1000,
-    full_iterations: int = 3,
+    full_iterations: int = 2,
     switch_rtol: float = 0.1,
     exclude_identity: bool = False,
 ) -> Correspondence:
@@ -289,17 +324,21 @@ def spectral_correspondence(
     reference, pose : Spectrum
         One component each, with at least ``max(k_final)`` eigenpairs.
     reference_mesh, pose_mesh : Mesh, optional
-        The meshes of the spectra. With them, every schedule is run and the map of lowest
-        :func:`map_distortion` is kept; without them, only the first schedule runs.
+        The meshes of the spectra. With them, every schedule is run and the one whose sample
+        map has the lowest edge-length distortion (:func:`map_distortion` over a neighbour
+        graph of the samples) is taken to full resolution; without them, only the first
+        schedule runs.
     schedules : tuple of (k_final, step)
         Refinement schedules: the basis grows by ``step`` eigenfunctions up to ``k_final``.
     d_init : int
         Non-constant eigenfunctions whose ``2**d_init`` sign patterns (and switches of
         neighbours whose eigenvalues lie within ``switch_rtol``) are tried.
     n_samples, n_probe : int
-        Area-weighted vertex samples for the refinement and the sign search; the last
-        ``full_iterations`` passes run at full resolution. Measured on Sumner's horse: 2000
-        refinement samples leave 74–89% of vertices within 0.05·√area, 5000 give 97%.
+        Area-weighted vertex samples for the refinement and the sign search. Measured on
+        Sumner's horse: 2000 refinement samples leave 74–89% of vertices within 0.05·√area,
+        3000 give 95.5%, 5000 give 97.4%.
+    full_iterations : int
+        Full-resolution passes after the first one, on the chosen schedule only.
     exclude_identity : bool
         Skip the identity order with all signs positive: with ``pose`` = ``reference`` this
         finds the shape's intrinsic self-symmetry (see :func:`intrinsic_symmetry`).
@@ -309,15 +348,18 @@ def spectral_correspondence(
     Correspondence
     """
     k_avail = min(reference.k, pose.k)
-    schedules = tuple((min(k, k_avail), st) for k, st in schedules)
-    if reference_mesh is None or pose_mesh is None:
+    schedules = tuple((min(int(k), k_avail), int(st)) for k, st in schedules)
+    with_meshes = reference_mesh is not None and pose_mesh is not None
+    if not with_meshes:
         schedules = schedules[:1]
     k0 = d_init + 1
-    k_max = max(k for k, _ in schedules)
-    if min(k for k, _ in schedules) < k0:
+    if not schedules or min(k for k, _ in schedules) < k0:
         raise ValueError(f"schedules: k_final must be at least d_init + 1 = {k0}")
-    phi_r = unit_area_basis(reference)[:, :k_max]
-    phi_p = unit_area_basis(pose)[:, :k_max]
+    if min(st for _, st in schedules) < 1:
+        raise ValueError("schedules: steps must be at least 1")
+    k_max = max(k for k, _ in schedules)
+    phi_r = unit_area_basis(reference, k_max)
+    phi_p = unit_area_basis(pose, k_max)
 
     def weights(idx: np.ndarray) -> np.ndarray:
         w = reference.mass[idx]
@@ -326,6 +368,7 @@ def spectral_correspondence(
     # 1. sign patterns (and switches) of the first d_init eigenfunctions, scored after a short
     #    refinement on a small sample
     r1, p1 = _sample(reference, n_probe, 1), _sample(pose, n_probe, 2)
+    a1, b1, w1 = phi_r[r1], phi_p[p1], weights(r1)
     ks_probe = list(range(k0, min(k0 + 12, k_max) + 1, 4))
     best: tuple[float, np.ndarray, np.ndarray] | None = None
     for order in _candidate_orders(reference, pose, d_init, switch_rtol):
@@ -334,33 +377,45 @@ def spectral_correspondence(
             signs = np.array((1.0, *bits))  # the constant function keeps its sign
             if exclude_identity and np.all(signs > 0) and np.array_equal(cols, np.arange(k0)):
                 continue
-            init, _ = nearest_neighbors(phi_r[r1, :k0], phi_p[p1][:, cols] * signs)
-            _, _, res = _zoomout(phi_r[r1], phi_p[p1], weights(r1), init, ks_probe)
+            init, _ = nearest_neighbors(a1[:, :k0], b1[:, cols] * signs)
+            _, _, res = _zoomout(a1, b1, w1, init, ks_probe)
             if best is None or res < best[0]:
                 best = (res, signs, cols)
     assert best is not None
     _, signs, cols = best
+
+    # 2. spectral upsampling on a larger sample, each schedule from the same start; the sample
+    #    map of lowest distortion goes on (measured on Sumner horse and cat and CraGL
+    #    cheburashka poses: the same choice as the full-resolution distortion in every case)
     r2, p2 = _sample(reference, n_samples, 3), _sample(pose, n_samples, 4)
-    init, _ = nearest_neighbors(phi_r[r2, :k0], phi_p[p2][:, cols] * signs)
-    w_full = reference.mass / reference.area
-    chosen: tuple[float, Correspondence] | None = None
+    a2, b2, w2 = phi_r[r2], phi_p[p2], weights(r2)
+    init, _ = nearest_neighbors(a2[:, :k0], b2[:, cols] * signs)
+    chosen: tuple[float, np.ndarray] | None = None
     for k_final, step in schedules:
-        # 2. spectral upsampling on a larger sample
         ks = list(range(k0, k_final + 1, step))
         if ks[-1] != k_final:
             ks.append(k_final)
-        a, b = phi_r[:, :k_final], phi_p[:, :k_final]
-        _, c, _ = _zoomout(a[r2], b[p2], weights(r2), init, ks)
-        # 3. full resolution
-        full, dist = nearest_neighbors(a, b @ c.T)
-        for _ in range(full_iterations):
-            c = a.T @ (w_full[:, None] * b[full])
-            full, dist = nearest_neighbors(a, b @ c.T)
-        corr = Correspondence(full, c, signs[1:], float(dist.mean()))
-        if reference_mesh is None or pose_mesh is None:
-            return corr
-        score = map_distortion(reference_mesh, pose_mesh, full)
+        match, _, _ = _zoomout(a2, b2, w2, init, ks)
+        c = a2[:, :k_final].T @ (w2[:, None] * b2[match, :k_final])
+        if len(schedules) == 1:
+            chosen = (np.nan, c)
+            break
+        if chosen is None:
+            assert reference_mesh is not None and pose_mesh is not None
+            sample_distortion = _sample_graph_distortion(reference_mesh, pose_mesh, r2, p2)
+        score = sample_distortion(match)
         if chosen is None or score < chosen[0]:
-            chosen = (score, replace(corr, distortion=score))
+            chosen = (score, c)
     assert chosen is not None
-    return chosen[1]
+    c = chosen[1]
+
+    # 3. full resolution
+    k_final = c.shape[0]
+    a, b = phi_r[:, :k_final], phi_p[:, :k_final]
+    w_full = reference.mass / reference.area
+    full, dist = nearest_neighbors(a, b @ c.T)
+    for _ in range(full_iterations):
+        c = a.T @ (w_full[:, None] * b[full])
+        full, dist = nearest_neighbors(a, b @ c.T)
+    score = map_distortion(reference_mesh, pose_mesh, full) if with_meshes else np.nan  # type: ignore[arg-type]
+    return Correspondence(full, c, signs[1:], float(dist.mean()), float(score))

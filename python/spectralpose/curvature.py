@@ -39,15 +39,16 @@ def _curvature_normal(mesh: Mesh, operator: LaplaceOperator | None) -> np.ndarra
 
 
 #: Heat time of :func:`smoothed_mean_curvature`'s vector diffusion, as a fraction of the area
-#: (diffusion length √(4t) ≈ 0.11·√area). Measured through the registration-free maps, heat
-#: time 1e-3 / 1.5e-3 / 2e-3 / 3e-3 / 5e-3 (– not measured):
-#:   Spearman vs the oracle range, Sumner horse        0.85 / 0.87 / –    / 0.88 / –
-#:   the same with every non-reference pose decimated  0.74 / 0.77 / –    / 0.80 / –
-#:   Sumner cat                                        –    / 0.59 / 0.61 / 0.61 / 0.57
-#:   CraGL cheburashka AUC (articulated vertices)      –    / 0.65 / 0.65 / 0.63 / 0.61
-#: 3e-3 keeps the decimated horse within 0.1 of the original; ``"scalar"``: 0.74 / 0.52 / 0.41
-#: / 0.57 on the same four.
-HEAT_TIME = 3e-3
+#: (diffusion length √(4t) ≈ 0.14·√area). Measured through the registration-free maps of
+#: :func:`~spectralpose.analyze_poses`, heat time 3e-3 / 5e-3 / 8e-3 (– not measured):
+#:   Spearman vs the oracle range, Sumner horse           0.89 / 0.88 / 0.86
+#:   the same, every non-reference pose decimated by half  0.77 / 0.80 / 0.81
+#:   Sumner cat                                            0.76 / 0.84 / –
+#:   CraGL AUC of articulated vertices, cheburashka        0.63 / 0.60 / –
+#:   cube / cylinder                                       0.60 / 0.63, 0.89 / 0.90
+#: 5e-3 keeps the decimated horse within 0.1 of the original; with ``"scalar"`` the same maps
+#: give horse 0.74, decimated 0.51 (earlier maps), cheburashka 0.57.
+HEAT_TIME = 5e-3
 
 
 def smoothed_mean_curvature(
@@ -69,8 +70,8 @@ def smoothed_mean_curvature(
     ``K`` on a noisy normal is what depends on the triangulation; the diffusion removes it on a
     scale fixed by the area, not by the edge length. Measured (true correspondence, Sumner
     horse, every non-reference pose decimated to half its faces): Spearman correlation of the
-    decimated and the original poses' curvature ranges 0.92 with ``"heat"``, 0.63 with
-    ``"scalar"``; through the registration-free maps see :func:`~spectralpose.analyze_poses`.
+    decimated and the original poses' curvature ranges 0.92 with ``"heat"`` (heat time 3e-3),
+    0.63 with ``"scalar"``; through the registration-free maps see :data:`HEAT_TIME`.
 
     Parameters
     ----------

@@ -2,15 +2,12 @@
 
 Joints are the skeleton's branch points and ends, plus — when an articulation signal is given —
 the nodes along each branch where the signal, carried from the surface to the skeleton through
-``Skeleton.node_of_vertex``, peaks. The signal is the pose analysis' curvature range (Section
-5, ``PoseAnalysis.curvature_range``) or any (n,) per-vertex articulation score, e.g.
-``PoseAnalysis.rigidity_residual`` passed as ``articulation=``. On the CraGL rigs (precision /
-recall within 5% of the diagonal) the curvature range is better on the cylinder (1.0 / 1.0 vs
-0.62-0.67 / 0.8-1.0), the rigidity residual finds one more cube joint (recall 0.6 vs 0.4), and
-cheburashka is alike with both (0.54-0.64 / 0.5 vs 0.55-0.58 / 0.5); the curvature range (the
-paper's signal) stays the default. The hierarchy
-is a shortest-path tree over the skeleton from a root joint, giving bones between consecutive
-joints.
+``Skeleton.node_of_vertex`` (the mean over each node's contour), peaks. The signal is the pose
+analysis' classification signal (``PoseAnalysis.signal``: its ``curvature_range`` by default,
+Section 5, or its ``rigidity_residual`` when the analysis was run with that signal) or any (n,)
+per-vertex articulation score passed as ``articulation=``. Precision / recall on the CraGL rigs
+with either signal: ``tests/realdata/test_skeleton_realdata.py``. The hierarchy is a
+shortest-path tree over the skeleton from a root joint, giving bones between consecutive joints.
 """
 
 from __future__ import annotations
@@ -151,7 +148,7 @@ def detect_joints(
     skel : Skeleton
     analysis : PoseAnalysis, optional
         Pose analysis of the same model (its reference mesh is the skeleton's mesh); its
-        ``curvature_range`` (n,) is the articulation signal.
+        ``signal`` (n,) — the signal its classification used — is the articulation signal.
     articulation : (n,) float64 array_like, optional
         An articulation signal per mesh vertex instead of ``analysis`` (larger = bends more).
     peak_quantile : float, default DEFAULT_PEAK_QUANTILE
@@ -169,12 +166,11 @@ def detect_joints(
     if analysis is not None and articulation is not None:
         raise ValueError("analysis: pass either analysis or articulation, not both")
     if analysis is not None:
-        if not hasattr(analysis, "curvature_range"):
+        if not hasattr(analysis, "signal"):
             raise ValueError(
-                f"analysis: expected a PoseAnalysis with a curvature_range (got "
-                f"{type(analysis).__name__})"
+                f"analysis: expected a PoseAnalysis with a signal (got {type(analysis).__name__})"
             )
-        articulation = analysis.curvature_range
+        articulation = analysis.signal
     if not 0 <= peak_quantile <= 1:
         raise ValueError(f"peak_quantile: expected a value in [0, 1] (got {peak_quantile!r})")
     g = skel.graph

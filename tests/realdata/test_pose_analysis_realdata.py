@@ -16,7 +16,7 @@ import pytest
 from scipy.stats import rankdata, spearmanr
 
 from spectralpose import Mesh, MeshQualityWarning, load_mesh
-from spectralpose.analysis import PoseAnalysis, analyze_poses
+from spectralpose.analysis import RETRY_DISTORTION, PoseAnalysis, analyze_poses
 from spectralpose.correspondence import nearest_neighbors
 from tests.conftest import require_data
 
@@ -99,7 +99,7 @@ def test_sumner_horse_correspondence_and_oracle_spearman():
     # mirrored maps are detected by orientation and composed with the reference's symmetry:
     # measured 0.966 direct (0.776 before that step)
     assert fig["direct"].mean() >= 0.9
-    assert rho >= 0.7  # issue target; measured 0.75
+    assert rho >= 0.7  # issue target; measured 0.88 (0.74 with the scalar low-pass)
 
 
 def test_sumner_cat_correspondence():
@@ -110,10 +110,14 @@ def test_sumner_cat_correspondence():
         f"\nsumner cat: within 0.05√A either {np.round(fig['either'], 3)} "
         f"mean {fig['either'].mean():.3f}; Spearman vs oracle range {rho:.3f}"
     )
-    # measured 0.88 (one pose, cat-04 with its 180° tail twist, at 0.28) and Spearman 0.405:
-    # below the 0.7 target
-    assert fig["either"].mean() >= 0.8
-    assert rho >= 0.35
+    # cat-04 (a 180° tail twist) defeats the sign search (0.28 matched); its map distortion
+    # stands out (2.1× the median), so it is retried with rotations of its near-degenerate
+    # eigenfunction pair: measured 0.938 (mean 0.959); Spearman 0.84 (0.41 before the retry and
+    # the heat-smoothed curvature)
+    assert fig["either"].mean() >= 0.8  # issue target
+    assert fig["either"].min() >= 0.9
+    assert rho >= 0.7  # issue target
+    assert a.map_distortion.max() < RETRY_DISTORTION * np.median(a.map_distortion[1:])
 
 
 def test_sumner_horse_retriangulated_poses():
@@ -129,10 +133,11 @@ def test_sumner_horse_retriangulated_poses():
         f"\nhorse decimated: either {fig_d['either'].mean():.3f} (was "
         f"{fig_a['either'].mean():.3f}); Spearman {rho_d:.3f} (was {rho_a:.3f})"
     )
-    # measured: correspondence 0.965 vs 0.974 (target: within 0.1, met); Spearman 0.51 vs
-    # 0.74 — a drop of 0.23, beyond the 0.1 target: the decimated poses' own curvature differs
+    # issue target: the figures degrade by no more than 0.1 (Spearman) — measured 0.80 vs 0.88
+    # with the heat-smoothed curvature (0.51 vs 0.74 with the paper's scalar low-pass);
+    # correspondence 0.964 vs 0.974
     assert fig_d["either"].mean() >= fig_a["either"].mean() - 0.1
-    assert rho_d >= 0.45
+    assert rho_d >= rho_a - 0.1
 
 
 def _dmat(path: Path) -> np.ndarray:
@@ -142,13 +147,14 @@ def _dmat(path: Path) -> np.ndarray:
 
 
 # AUC floors of curvature_range and rigidity_residual through the registration-free map, set
-# below the measured values (cylinder 0.88–0.90 / 0.82–0.92, cheburashka 0.57 / 0.49, cube
-# 0.49 / 0.47; the cylinder's degenerate eigenspaces make it vary between a fresh install and
-# this venv). Issue targets: 0.85 cheburashka, 0.80 the others — met on the cylinder only.
-# The cube's 4-fold symmetric box defeats the correspondence (10-18% of vertices matched), and
-# on cheburashka a 5%·√area map is still too noisy for a per-vertex signal: the same signals
-# through the true correspondence reach 0.69 / 0.90.
-CRAGL_FLOORS = {"cylinder": (0.80, 0.75), "cube": (0.42, 0.40), "cheburashka": (0.50, 0.42)}
+# below the measured values (cylinder 0.90 / 0.82, cube 0.63 / 0.53, cheburashka 0.60 / 0.49;
+# the cylinder's degenerate eigenspaces make it vary between installs: 0.88-0.90 measured).
+# Issue targets: 0.85 cheburashka, 0.80 the others — met on the cylinder only. The cube's
+# 4-fold symmetric box defeats the correspondence (9-60% of the vertices matched per pose);
+# on cheburashka even the true correspondence gives the curvature range only 0.62 (its
+# articulated label covers 73% of the surface, most of it moving in one pose of six), and a
+# 5%·√area map is too noisy for the rigid-fit residual (0.90 through the true map).
+CRAGL_FLOORS = {"cylinder": (0.80, 0.75), "cube": (0.55, 0.45), "cheburashka": (0.55, 0.42)}
 
 
 @pytest.mark.parametrize("name", sorted(CRAGL_FLOORS))

@@ -37,6 +37,7 @@ from typing import Literal
 
 import networkx as nx
 import numpy as np
+from scipy.spatial import cKDTree
 
 from ..errors import MeshQualityWarning, SpectralPoseError
 from ..mesh import Mesh
@@ -151,8 +152,9 @@ class Skeleton:
     edges : (e, 2) int64 ndarray
         Pairs of node indices, lower field value first.
     node_of_vertex : (n,) int64 ndarray
-        The node each mesh vertex belongs to (its contour's sample); ``-1`` for vertices outside
-        the component the skeleton was built on.
+        The node each mesh vertex belongs to (its contour's sample; for a vertex of a pruned
+        branch beyond the field range of the arc it joined, the arc's nearest node); ``-1`` for
+        vertices outside the component the skeleton was built on.
     node_kind : (j,) str ndarray
         ``"end"`` (degree 1), ``"branch"`` (degree >= 3) or ``"regular"``.
     node_value : (j,) float64 ndarray
@@ -374,7 +376,9 @@ def extract_skeleton(
     iso-contour shrinking (every vertex to its contour's centroid, ``iterations`` rounds); the
     Reeb graph of the field; contraction of pass-through nodes and persistence pruning of leaf
     branches; samples every ``spacing`` along each arc at the centroids of the shrunk vertices
-    in the arc's field bins.
+    in the arc's field bins. The vertices of a pruned branch whose values lie beyond the arc
+    it joined (the centre field's source spur) make no sample: the arc's gaps are filled with
+    evenly spaced nodes and each such vertex joins the nearest node of the arc.
 
     Parameters
     ----------
@@ -540,6 +544,23 @@ def _finds_new_limbs(candidate: Skeleton, base: Skeleton, diagonal: float) -> bo
     return int(np.count_nonzero(d > NEW_LIMB_DISTANCE * diagonal)) >= extra
 
 
+def _fill_gaps(
+    chain: list[int], positions: list[np.ndarray], values: list[float], step: float
+) -> list[int]:
+    """The chain with evenly spaced nodes (appended to ``positions``/``values``, field values
+    interpolated) inserted on every segment longer than 1.5 ``step``."""
+    out = [chain[0]]
+    for a, b in itertools.pairwise(chain):
+        gap = float(np.linalg.norm(positions[b] - positions[a]))
+        k = round(gap / step) - 1 if gap > 1.5 * step else 0
+        for t in np.arange(1, k + 1) / (k + 1):
+            positions.append((1 - t) * positions[a] + t * positions[b])
+            values.append((1 - t) * values[a] + t * values[b])
+            out.append(len(positions) - 1)
+        out.append(b)
+    return out
+
+
 def _build(
     sub: Mesh,
     f: np.ndarray,
@@ -574,29 +595,44 @@ def _build(
             label[vs] = lo
             edges.append((lo, hi))
             continue
-        u = np.clip((f[vs] - f_lo) / (f_hi - f_lo), 0.0, 1.0 - 1e-12)
-        fine, cnt = _group_mean((u * _FINE_BINS).astype(np.int64), shrunk[vs], _FINE_BINS)
-        pts = np.concatenate([[positions[lo]], fine[cnt > 0], [positions[hi]]])
-        length = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
-        n_bins = max(1, round(length / step) - 1)
-        bins = (u * n_bins).astype(np.int64)
-        centres, cnt = _group_mean(bins, shrunk[vs], n_bins)
-        used = np.flatnonzero(cnt > 0)
-        ids = np.arange(len(positions), len(positions) + used.size)
-        remap = np.full(n_bins, -1, dtype=np.int64)
-        remap[used] = ids
-        # an empty bin cannot hold a vertex, so every vertex maps to a used bin
-        label[vs] = remap[bins]
-        positions.extend(centres[used])
-        values.extend(f_lo + (used + 0.5) / n_bins * (f_hi - f_lo))
-        chain = [lo, *ids.tolist(), hi]
+        # vertices absorbed from a pruned branch can lie beyond the arc's range (the centre
+        # field's source spur holds 35% of cheburashka's vertices, its head and upper torso):
+        # they are no contours of the arc, so they make none of its samples (clipped into its
+        # first bin they made one node of them all); once the arc is embedded, with its gaps
+        # filled, each joins its nearest sample
+        inside = (f[vs] >= f_lo) & (f[vs] <= f_hi)
+        beyond, vs = vs[~inside], vs[inside]
+        chain = [lo]
+        if vs.size:
+            u = np.clip((f[vs] - f_lo) / (f_hi - f_lo), 0.0, 1.0 - 1e-12)
+            fine, cnt = _group_mean((u * _FINE_BINS).astype(np.int64), shrunk[vs], _FINE_BINS)
+            pts = np.concatenate([[positions[lo]], fine[cnt > 0], [positions[hi]]])
+            length = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
+            n_bins = max(1, round(length / step) - 1)
+            bins = (u * n_bins).astype(np.int64)
+            centres, cnt = _group_mean(bins, shrunk[vs], n_bins)
+            used = np.flatnonzero(cnt > 0)
+            ids = np.arange(len(positions), len(positions) + used.size)
+            remap = np.full(n_bins, -1, dtype=np.int64)
+            remap[used] = ids
+            # an empty bin cannot hold a vertex, so every vertex maps to a used bin
+            label[vs] = remap[bins]
+            positions.extend(centres[used])
+            values.extend(f_lo + (used + 0.5) / n_bins * (f_hi - f_lo))
+            chain.extend(ids.tolist())
+        chain.append(hi)
+        if beyond.size:
+            chain = _fill_gaps(chain, positions, values, step)
+            inner = np.array(chain[1:-1] or [lo], dtype=np.int64)
+            tree = cKDTree(np.array([positions[i] for i in inner]).reshape(-1, 3))
+            label[beyond] = inner[tree.query(sub.vertices[beyond])[1]]
         edges.extend(itertools.pairwise(chain))
 
     nodes = np.array(positions, dtype=np.float64).reshape(-1, 3)
     e = np.array(edges, dtype=np.int64).reshape(-1, 2)
+    node_value = np.array(values, dtype=np.float64)
     degree = np.bincount(e.ravel(), minlength=nodes.shape[0])
     # an end node sits where its contour shrinks to a point (a tip on the surface): move it to
-    # the centroid of its neighbouring sample's contour vertices, which lies inside
     # the centroid of its neighbouring sample's contour vertices, which lies inside; an end on
     # the boundary (the rim of an open tube) goes to the centroid of the rim vertices of its own
     # and its neighbour's contours, the centre of the hole
@@ -638,7 +674,7 @@ def _build(
         edges=_readonly(e),
         node_of_vertex=_readonly(node_of_vertex),
         node_kind=_readonly(kinds.astype("U8")),
-        node_value=_readonly(np.array(values, dtype=np.float64)),
+        node_value=_readonly(node_value),
         field=_readonly(full_field),
         shrunk=_readonly(full_shrunk),
         info=info,
