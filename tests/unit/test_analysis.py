@@ -170,7 +170,7 @@ def test_smoothed_mean_curvature_modes():
 
 def test_heat_smoothing_is_less_triangulation_dependent():
     """One figure meshed on two jittered grids: the heat-smoothed curvature agrees better
-    (measured mean relative difference 0.017–0.019 against 0.027–0.030 for "scalar")."""
+    (measured mean relative difference 0.016–0.018 against 0.027–0.030 for "scalar")."""
     from scipy.spatial import cKDTree
 
     from spectralpose.samples import articulated_figure
