@@ -9,7 +9,7 @@ import os
 import time
 import warnings
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Literal
@@ -341,7 +341,7 @@ def _retry_failed_maps(
     poses: list[Mesh],
     reference: int,
     schedules: tuple,
-    jobs: int,
+    runner: _Runner,
 ) -> list[Correspondence]:
     """Maps whose distortion is far above the median get a wider initial search.
 
@@ -370,7 +370,7 @@ def _retry_failed_maps(
             owner.append(j)
     log.info("retrying %d maps with %d wider searches", len(bad), len(tasks))
     out = list(matched)
-    for j, c in zip(owner, _map(_rematch, tasks, jobs), strict=True):
+    for j, c in zip(owner, runner.map(_rematch, tasks), strict=True):
         if c.distortion < out[j].distortion:
             out[j] = c
     for j in bad:
@@ -385,12 +385,46 @@ def _retry_failed_maps(
     return out
 
 
-def _map(fn, args: list[tuple], jobs: int) -> list:
-    if jobs <= 1 or len(args) <= 1:
-        return [fn(*a) for a in args]
-    with ProcessPoolExecutor(max_workers=min(jobs, len(args))) as pool:
-        futures = [pool.submit(fn, *a) for a in args]
-        return [f.result() for f in futures]
+class _Runner:
+    """Runs tasks in one process pool for the whole analysis (``jobs`` > 1) or in this process.
+
+    One pool serves the spectra, the matches and the retries: a pose's match is submitted as
+    soon as its spectrum and the reference's are in, so no worker idles between the stages
+    and the workers start once.
+    """
+
+    def __init__(self, jobs: int, n_tasks: int) -> None:
+        workers = min(jobs, n_tasks)
+        self.pool = ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
+
+    def submit(self, fn, *args) -> Future:
+        if self.pool is not None:
+            return self.pool.submit(fn, *args)
+        future: Future = Future()
+        future.set_result(fn(*args))
+        return future
+
+    def map(self, fn, args: list[tuple]) -> list:
+        return [f.result() for f in [self.submit(fn, *a) for a in args]]
+
+    def __enter__(self) -> _Runner:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.pool is not None:
+            self.pool.shutdown(cancel_futures=True)
+
+
+def _for_matching(spectrum: Spectrum, schedules: tuple) -> Spectrum:
+    """The eigenpairs a match reads (the largest schedule's), so that less is sent to a worker."""
+    from dataclasses import replace
+
+    k = min(spectrum.k, spectrum.n_zero + max(k for k, _ in schedules) + 1)
+    return replace(
+        spectrum,
+        eigenvalues=spectrum.eigenvalues[:k].copy(),
+        eigenvectors=np.ascontiguousarray(spectrum.eigenvectors[:, :k]),
+    )
 
 
 def analyze_poses(
@@ -440,6 +474,7 @@ def analyze_poses(
         Vertices per neighbourhood of the rigid-fit residual.
     jobs : int, optional
         Worker processes for the per-pose spectra and matches (default: CPU count, max 4).
+        One pool serves both: each pose's match starts as soon as its spectrum is in.
 
     Returns
     -------
@@ -489,12 +524,47 @@ def analyze_poses(
             f"schedules/k_smooth: {k} eigenpairs need more vertices than the smallest pose has "
             f"({small}); lower them"
         )
-    results = _map(
-        _spectrum_and_curvature, [(m, k, k_smooth, curvature_smoothing) for m in poses], jobs
-    )
-    spectra = [r[0] for r in results]
-    timings["spectra_curvature"] = time.perf_counter() - t0
-
+    others = [p for p in range(n_poses) if p != reference]
+    with _Runner(jobs, n_poses) as runner:
+        # the reference's spectrum first: every match needs it
+        order = [reference, *others]
+        pending = {
+            runner.submit(_spectrum_and_curvature, poses[i], k, k_smooth, curvature_smoothing): i
+            for i in order
+        }
+        results: list = [None] * n_poses
+        match_futures: dict[int, Future] = {}
+        ref_match: Spectrum | None = None
+        for future in as_completed(pending):
+            i = pending[future]
+            results[i] = future.result()
+            if results[reference] is None:
+                continue
+            if ref_match is None:
+                ref_match = _for_matching(results[reference][0], schedules)
+            for p in others:
+                if results[p] is not None and p not in match_futures:
+                    match_futures[p] = runner.submit(
+                        _match,
+                        ref_match,
+                        _for_matching(results[p][0], schedules),
+                        poses[reference],
+                        poses[p],
+                        schedules,
+                    )
+        spectra = [r[0] for r in results]
+        timings["spectra_curvature"] = time.perf_counter() - t0
+        t1 = time.perf_counter()
+        matched = [match_futures[p].result() for p in others]
+        matched = _retry_failed_maps(
+            matched,
+            others,
+            [_for_matching(s, schedules) for s in spectra],
+            poses,
+            reference,
+            schedules,
+            runner,
+        )
     ref_spec = spectra[reference]
     dna_ref = shape_dna(ref_spec, 10, normalization="area")
     norm = shape_dna_distance(dna_ref, np.zeros_like(dna_ref))
@@ -513,14 +583,6 @@ def analyze_poses(
             stacklevel=2,
         )
 
-    t1 = time.perf_counter()
-    others = [p for p in range(n_poses) if p != reference]
-    matched = _map(
-        _match,
-        [(ref_spec, spectra[p], poses[reference], poses[p], schedules) for p in others],
-        jobs,
-    )
-    matched = _retry_failed_maps(matched, others, spectra, poses, reference, schedules, jobs)
     distortion = np.zeros(n_poses)
     correspondence: list[np.ndarray] = [np.empty(0, dtype=np.int64)] * n_poses
     correspondence[reference] = np.arange(poses[reference].n_vertices, dtype=np.int64)

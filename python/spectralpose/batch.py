@@ -116,6 +116,10 @@ class BatchParameters:
         Shape-DNA length (λ_0 included).
     k_smooth : int or None
         Curvature low-pass of :func:`~spectralpose.analysis.analyze_poses` (paper: 130).
+    curvature_smoothing : {"heat", "scalar"}
+        How :func:`~spectralpose.analysis.analyze_poses` smooths the mean curvature.
+    signal : {"curvature_range", "rigidity_residual"}
+        The articulation signal that classifies the vertices.
     reference : int
         Reference pose within a model (index in the item's sorted file list).
     eigenfunctions : tuple of int
@@ -130,6 +134,8 @@ class BatchParameters:
     k: int = 40
     n_dna: int = 10
     k_smooth: int | None = 130
+    curvature_smoothing: Literal["heat", "scalar"] = "heat"
+    signal: Literal["curvature_range", "rigidity_residual"] = "curvature_range"
     reference: int = 0
     eigenfunctions: tuple[int, ...] = (3, 5, 10)
     figures: bool = True
@@ -142,6 +148,14 @@ class BatchParameters:
             raise ValueError(f"k: must be at least n_dna = {self.n_dna} (got {self.k})")
         if self.k_smooth is not None and self.k_smooth < 1:
             raise ValueError(f"k_smooth: must be positive or None (got {self.k_smooth})")
+        if self.curvature_smoothing not in ("heat", "scalar"):
+            raise ValueError(
+                f"curvature_smoothing: unknown {self.curvature_smoothing!r}; use 'heat' or 'scalar'"
+            )
+        if self.signal not in ("curvature_range", "rigidity_residual"):
+            raise ValueError(
+                f"signal: unknown {self.signal!r}; use 'curvature_range' or 'rigidity_residual'"
+            )
         if self.up not in ("x", "y", "z", "auto"):
             raise ValueError(f"up: unknown axis {self.up!r}; pass 'x', 'y', 'z' or 'auto'")
 
@@ -795,8 +809,14 @@ def analyze_files(
             from .analysis import analyze_poses
 
             steps("pose analysis")
-            kwargs: dict[str, Any] = {"reference": ref, "k_smooth": params.k_smooth, "jobs": jobs}
-            analysis = analyze_poses(meshes, **kwargs)
+            analysis = analyze_poses(
+                meshes,
+                reference=ref,
+                k_smooth=params.k_smooth,
+                curvature_smoothing=params.curvature_smoothing,
+                signal=params.signal,
+                jobs=jobs,
+            )
         steps("spectra")
         if (
             analysis is not None

@@ -216,6 +216,8 @@ def _parameters(args: argparse.Namespace):
             k=args.k,
             n_dna=args.n_dna,
             k_smooth=None if args.k_smooth == 0 else args.k_smooth,
+            curvature_smoothing=args.curvature_smoothing,
+            signal=args.signal,
             reference=args.reference,
             figures=not args.no_figures,
             up=args.up,
@@ -452,6 +454,19 @@ def _add_analysis_options(p: argparse.ArgumentParser) -> None:
         type=int,
         default=130,
         help="curvature low-pass eigenpairs (paper: 130; 0: none)",
+    )
+    p.add_argument(
+        "--curvature-smoothing",
+        choices=("heat", "scalar"),
+        default="heat",
+        help="heat: diffuse the curvature normal and the normal before projecting (default); "
+        "scalar: the paper's low-pass of the projected mean curvature",
+    )
+    p.add_argument(
+        "--signal",
+        choices=("curvature_range", "rigidity_residual"),
+        default="curvature_range",
+        help="articulation signal that classifies the vertices (default: the paper's range)",
     )
     p.add_argument(
         "--k",

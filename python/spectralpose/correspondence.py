@@ -10,8 +10,8 @@ spectralpose refines it:
    window of nearby eigenvalues.
 2. **Spectral upsampling** (ZoomOut, Melzi et al. 2019): alternate between the functional map
    ``C = Φ_refᵀ M_ref Φ_p[π]`` and the point map ``π(i) = argmin_y ‖Φ_p[y] Cᵀ − Φ_ref[i]‖`` while
-   the number of eigenfunctions grows, on a farthest-point sample of the surface, then one
-   full-resolution pass.
+   the number of eigenfunctions grows, on an area-weighted vertex sample of the surface, then
+   a few full-resolution passes.
 
 Intrinsic symmetries (left/right) cannot be told apart intrinsically (Reuter): the map may come
 out mirrored; that is expected.
@@ -144,20 +144,32 @@ def align_eigenfunctions(
 
 
 def _zoomout(
-    a: np.ndarray, b: np.ndarray, w: np.ndarray, match: np.ndarray, ks: list[int]
+    a: np.ndarray,
+    b: np.ndarray,
+    w: np.ndarray,
+    match: np.ndarray,
+    ks: list[int],
+    *,
+    least_squares: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, float]:
     """ZoomOut: alternate functional map and point map while the basis grows through ``ks``.
 
     ``a`` and ``b`` are the reference's and the pose's bases on their samples, ``w`` the
-    reference samples' weights (summing to 1), ``match`` the current sample map. Returns the
-    sample map, the functional map it was computed with and its mean embedding distance.
+    reference samples' weights (summing to 1), ``match`` the current sample map. The functional
+    map is the projection ``C = aᵀ W b[match]``, or with ``least_squares`` the weighted
+    least-squares fit ``(aᵀ W a)⁻¹ aᵀ W b[match]``, which corrects for a sample on which the
+    basis is no longer orthonormal. Returns the sample map, the functional map it was computed
+    with and its mean embedding distance.
     (Weighting the point-map distances by ``1/√λ`` as in Eq. (8) was measured worse.)
     """
     c = np.eye(ks[0])
     res = np.inf
     for k in ks:
         ak = a[:, :k]
-        c = ak.T @ (w[:, None] * b[match, :k])
+        wa = w[:, None] * ak
+        c = wa.T @ b[match, :k]
+        if least_squares:
+            c = np.linalg.solve(ak.T @ wa, c)
         match, dist = nearest_neighbors(ak, b[:, :k] @ c.T)
         res = float(dist.mean())
     return match, c, res
@@ -303,6 +315,24 @@ def _sample_graph_distortion(
     return distortion
 
 
+#: Schedules step by at most their ``step`` up to this basis size, by at least 4 above it.
+#: Measured with the (40, 2) schedule on Sumner horse and cat and CraGL cheburashka: steps of 4
+#: above k = 21 matched as many vertices (within 0.001 at the default sample seeds; over 5 seeds
+#: horse 0.968 instead of 0.972) for 30% less of its work; steps of 4 from the start lost
+#: cheburashka (0.83 instead of 0.97 matched).
+FINE_STEPS_UP_TO = 21
+
+
+def _schedule_ks(k0: int, k_final: int, step: int) -> list[int]:
+    """Basis sizes after the first (``k0``): ``step`` apart up to :data:`FINE_STEPS_UP_TO`,
+    at least 4 apart above, ending at ``k_final``."""
+    ks, k = [], k0
+    while k < k_final:
+        k += step if k < FINE_STEPS_UP_TO else max(step, 4)
+        ks.append(min(k, k_final))
+    return ks
+
+
 def spectral_correspondence(
     reference: Spectrum,
     pose: Spectrum,
@@ -338,7 +368,8 @@ def spectral_correspondence(
         Sumner's horse: 2000 refinement samples leave 74–89% of vertices within 0.05·√area,
         3000 give 95.5%, 5000 give 97.4%.
     full_iterations : int
-        Full-resolution passes after the first one, on the chosen schedule only.
+        Full-resolution passes after the first one, on the chosen schedule only. Measured on
+        the horse: 96.9% of vertices within 0.05·√area with 1, 97.4% with 2 or 3.
     exclude_identity : bool
         Skip the identity order with all signs positive: with ``pose`` = ``reference`` this
         finds the shape's intrinsic self-symmetry (see :func:`intrinsic_symmetry`).
@@ -366,7 +397,10 @@ def spectral_correspondence(
         return w / w.sum()
 
     # 1. sign patterns (and switches) of the first d_init eigenfunctions, scored after a short
-    #    refinement on a small sample
+    #    refinement on a small sample. On 1000 samples the basis is far from orthonormal: fitted
+    #    by least squares (not projected), the scores picked the right pattern on every
+    #    cheburashka pose for 5 of 5 sample seeds (3 of 5 projected) and raised cat from 0.88 to
+    #    0.91 (the projection still serves the refinement: on 5000 samples it was as good)
     r1, p1 = _sample(reference, n_probe, 1), _sample(pose, n_probe, 2)
     a1, b1, w1 = phi_r[r1], phi_p[p1], weights(r1)
     ks_probe = list(range(k0, min(k0 + 12, k_max) + 1, 4))
@@ -378,7 +412,7 @@ def spectral_correspondence(
             if exclude_identity and np.all(signs > 0) and np.array_equal(cols, np.arange(k0)):
                 continue
             init, _ = nearest_neighbors(a1[:, :k0], b1[:, cols] * signs)
-            _, _, res = _zoomout(a1, b1, w1, init, ks_probe)
+            _, _, res = _zoomout(a1, b1, w1, init, ks_probe, least_squares=True)
             if best is None or res < best[0]:
                 best = (res, signs, cols)
     assert best is not None
@@ -390,26 +424,23 @@ def spectral_correspondence(
     r2, p2 = _sample(reference, n_samples, 3), _sample(pose, n_samples, 4)
     a2, b2, w2 = phi_r[r2], phi_p[p2], weights(r2)
     init, _ = nearest_neighbors(a2[:, :k0], b2[:, cols] * signs)
+    init, _, _ = _zoomout(a2, b2, w2, init, [k0])  # every schedule's first step
+    sample_distortion = None
+    if len(schedules) > 1:
+        assert reference_mesh is not None and pose_mesh is not None
+        sample_distortion = _sample_graph_distortion(reference_mesh, pose_mesh, r2, p2)
     chosen: tuple[float, np.ndarray] | None = None
     for k_final, step in schedules:
-        ks = list(range(k0, k_final + 1, step))
-        if ks[-1] != k_final:
-            ks.append(k_final)
-        match, _, _ = _zoomout(a2, b2, w2, init, ks)
+        ks = _schedule_ks(k0, k_final, step)
+        match = _zoomout(a2, b2, w2, init, ks)[0] if ks else init
         c = a2[:, :k_final].T @ (w2[:, None] * b2[match, :k_final])
-        if len(schedules) == 1:
-            chosen = (np.nan, c)
-            break
-        if chosen is None:
-            assert reference_mesh is not None and pose_mesh is not None
-            sample_distortion = _sample_graph_distortion(reference_mesh, pose_mesh, r2, p2)
-        score = sample_distortion(match)
+        score = sample_distortion(match) if sample_distortion is not None else np.nan
         if chosen is None or score < chosen[0]:
             chosen = (score, c)
     assert chosen is not None
     c = chosen[1]
 
-    # 3. full resolution
+    # 3. full resolution, the chosen schedule only
     k_final = c.shape[0]
     a, b = phi_r[:, :k_final], phi_p[:, :k_final]
     w_full = reference.mass / reference.area
@@ -417,5 +448,7 @@ def spectral_correspondence(
     for _ in range(full_iterations):
         c = a.T @ (w_full[:, None] * b[full])
         full, dist = nearest_neighbors(a, b @ c.T)
-    score = map_distortion(reference_mesh, pose_mesh, full) if with_meshes else np.nan  # type: ignore[arg-type]
+    score = np.nan
+    if reference_mesh is not None and pose_mesh is not None:
+        score = map_distortion(reference_mesh, pose_mesh, full)
     return Correspondence(full, c, signs[1:], float(dist.mean()), float(score))

@@ -84,18 +84,19 @@ def rigid_fit_residuals(reference: Mesh, poses: list[np.ndarray], *, size: int =
     x = reference.vertices[nbr]  # (n, s, 3)
     xc = x - x.mean(axis=1, keepdims=True)
     radius = np.sqrt(np.mean(np.sum(xc**2, axis=2), axis=1)) + 1e-300
+    x2 = np.sum(xc**2, axis=(1, 2))
     out = np.zeros((len(poses), reference.n_vertices))
     for p, y_all in enumerate(poses):
         y = y_all[nbr]
         yc = y - y.mean(axis=1, keepdims=True)
         h = np.einsum("nsi,nsj->nij", xc, yc)
-        u, _, vt = np.linalg.svd(h)
         # orthogonal Procrustes over O(3): reflections allowed, since an intrinsically
-        # symmetric model may be matched to its mirror image (a consistent, valid map)
-        r = np.einsum("nij,njk->nik", u, vt)  # yc ≈ xc @ r
-        resid = yc - np.einsum("nsi,nij->nsj", xc, r)
-        rms = np.sqrt(np.mean(np.sum(resid**2, axis=2), axis=1))
-        out[p] = rms / radius
+        # symmetric model may be matched to its mirror image (a consistent, valid map). The
+        # best rotation-or-reflection R maximises tr(R hᵀ) = Σ σ(h), so the residual
+        # ‖yc − xc R‖² = ‖xc‖² + ‖yc‖² − 2 Σ σ(h) needs the singular values only.
+        sigma = np.linalg.svd(h, compute_uv=False).sum(axis=1)
+        sq = np.maximum(x2 + np.sum(yc**2, axis=(1, 2)) - 2.0 * sigma, 0.0)
+        out[p] = np.sqrt(sq / nbr.shape[1]) / radius
     return out
 
 

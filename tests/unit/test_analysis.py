@@ -200,3 +200,37 @@ def test_retry_helpers_rotate_within_near_degenerate_pairs():
     np.testing.assert_allclose(gram, np.eye(spec.k), atol=1e-9)  # still M-orthonormal
     np.testing.assert_array_equal(v[:, 3:], spec.eigenvectors[:, 3:])
     assert not np.allclose(v[:, 1], spec.eigenvectors[:, 1])
+
+
+def _kabsch_residuals_twin(reference: Mesh, pose: np.ndarray, size: int) -> np.ndarray:
+    """Slow twin of ``rigid_fit_residuals``: an explicit best rotation-or-reflection per vertex."""
+    from spectralpose.rigidity import _neighbourhoods
+
+    nbr = _neighbourhoods(reference, size)
+    out = np.empty(reference.n_vertices)
+    for i, idx in enumerate(nbr):
+        xc = reference.vertices[idx] - reference.vertices[idx].mean(axis=0)
+        yc = pose[idx] - pose[idx].mean(axis=0)
+        u, _, vt = np.linalg.svd(xc.T @ yc)
+        resid = yc - xc @ (u @ vt)
+        out[i] = np.sqrt(np.mean(np.sum(resid**2, axis=1)) / np.mean(np.sum(xc**2, axis=1)))
+    return out
+
+
+def test_rigid_fit_residuals_closed_form_matches_explicit_kabsch():
+    from scipy.spatial.transform import Rotation
+
+    from spectralpose.rigidity import rigid_fit_residuals
+
+    sphere = icosphere(2)
+    rng = np.random.default_rng(7)
+    rot = Rotation.random(random_state=3).as_matrix()
+    moved = sphere.vertices @ rot.T * np.array([1.0, 1.0, -1.0]) + [0.3, -2.0, 5.0]
+    bent = sphere.vertices + 0.05 * rng.standard_normal(sphere.vertices.shape)
+    bent[:, 2] += 0.4 * sphere.vertices[:, 0] ** 2  # a smooth non-rigid bend
+    res = rigid_fit_residuals(sphere, [moved, bent], size=12)
+    assert res.shape == (2, sphere.n_vertices)
+    # a rotation composed with a reflection is a rigid motion up to O(3): residual ~ 0
+    assert res[0].max() < 1e-6
+    np.testing.assert_allclose(res[1], _kabsch_residuals_twin(sphere, bent, 12), rtol=1e-9)
+    assert res[1].min() > 0.01

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from spectralpose.analysis import PoseAnalysis
 from spectralpose.batch import (
     BatchError,
     BatchParameters,
@@ -186,6 +187,10 @@ def test_parameters_validation():
         BatchParameters(n_dna=1)
     with pytest.raises(ValueError, match="up: unknown axis"):
         BatchParameters(up="w")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match=r"curvature_smoothing: unknown 'gauss'; use 'heat' or"):
+        BatchParameters(curvature_smoothing="gauss")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="signal: unknown"):
+        BatchParameters(signal="range")  # type: ignore[arg-type]
 
 
 # --- bad files fail alone ----------------------------------------------------------------------
@@ -234,7 +239,18 @@ def test_bad_pose_of_a_model_fails_alone(tmp_path):
     (inp / "junk" / "x.obj").write_text("")
     (inp / "junk" / "y.obj").write_text("hello\n")
     out = tmp_path / "out"
-    proc = run_cli("batch", str(inp), "-o", str(out), "--group-by", "folder", "--quiet", *FAST_ARGS)
+    proc = run_cli(
+        "batch",
+        str(inp),
+        "-o",
+        str(out),
+        "--group-by",
+        "folder",
+        "--quiet",
+        "--curvature-smoothing",
+        "scalar",
+        *FAST_ARGS,
+    )
     assert proc.returncode == 1, proc.stderr
     recs = records(out)
     ring, junk = recs["ring"], recs["junk"]
@@ -243,7 +259,8 @@ def test_bad_pose_of_a_model_fails_alone(tmp_path):
     assert ring["failed_inputs"][0]["type"] == "MeshFileError"
     doc = json.loads((out / "items" / "ring" / "result.json").read_text())
     assert doc["kind"] == "model" and [i["name"] for i in doc["inputs"]] == ["a", "b"]
-    assert (out / "items" / "ring" / "analysis.npz").is_file()
+    saved = PoseAnalysis.load(out / "items" / "ring" / "analysis.npz")
+    assert saved.parameters.curvature_smoothing == "scalar"  # the option reached the analysis
     assert junk["status"] == "failed" and "none of the 2 files" in junk["error"]["message"]
     assert proc.stderr.count("failed: ") == 2  # c.off, and the junk group
     batch = json.loads((out / "batch.json").read_text())

@@ -102,7 +102,15 @@ def sample_files(tmp_path_factory) -> list[str]:
 @pytest.fixture(scope="module")
 def analyzed(sample_files, tmp_path_factory) -> tuple[subprocess.CompletedProcess, Path]:
     out = tmp_path_factory.mktemp("analyze") / "out"
-    proc = run_cli("analyze", *sample_files, "-o", str(out), "--k-smooth", K_SMOOTH, "--json")
+    proc = run_cli(
+        "analyze",
+        *sample_files,
+        "-o",
+        str(out),
+        "--k-smooth",
+        K_SMOOTH,
+        "--json",
+    )
     return proc, out
 
 
@@ -126,6 +134,8 @@ def test_analyze_result_schema(analyzed):
     assert doc["kind"] == "model" and doc["status"] == "ok"
     assert set(doc["versions"]) >= {"spectralpose", "numpy", "scipy", "igl"}
     assert doc["parameters"]["k_smooth"] == int(K_SMOOTH)
+    assert doc["parameters"]["signal"] == doc["summary"]["signal"] == "curvature_range"
+    assert doc["parameters"]["curvature_smoothing"] == "heat"
     assert MODEL_SUMMARY_KEYS <= set(doc["summary"])
     s = doc["summary"]
     assert s["n_poses"] == 3 and s["reference"] == 0
@@ -246,3 +256,17 @@ def test_analyze_failure_is_one_line_and_debug_shows_traceback(tmp_path, sample_
     )
     assert proc.returncode == 1 and "Traceback (most recent call last)" in proc.stderr
     assert json.loads(proc.stdout)["error"]["type"] == "MeshFileError"
+
+
+def test_analysis_options_reach_the_parameters(sample_files):
+    from spectralpose.cli import _parameters, build_parser
+
+    args = build_parser().parse_args(
+        ["analyze", *sample_files, "-o", "out", "--signal", "rigidity_residual"]
+        + ["--curvature-smoothing", "scalar", "--k-smooth", "0"]
+    )
+    params = _parameters(args)
+    assert params.signal == "rigidity_residual" and params.curvature_smoothing == "scalar"
+    assert params.k_smooth is None
+    with pytest.raises(SystemExit):  # argparse: exit code 2 and the choices on stderr
+        build_parser().parse_args(["analyze", *sample_files, "--signal", "range"])
