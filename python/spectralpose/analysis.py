@@ -390,12 +390,14 @@ class _Runner:
 
     One pool serves the spectra, the matches and the retries: a pose's match is submitted as
     soon as its spectrum and the reference's are in, so no worker idles between the stages
-    and the workers start once.
+    and the workers start once. (The stage timings then overlap: "spectra_curvature" ends with
+    the last spectrum, while the first matches are already running.)
     """
 
     def __init__(self, jobs: int, n_tasks: int) -> None:
         workers = min(jobs, n_tasks)
         self.pool = ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
+        self.parallel = self.pool is not None
 
     def submit(self, fn, *args) -> Future:
         if self.pool is not None:
@@ -534,14 +536,11 @@ def analyze_poses(
         }
         results: list = [None] * n_poses
         match_futures: dict[int, Future] = {}
-        ref_match: Spectrum | None = None
-        for future in as_completed(pending):
-            i = pending[future]
-            results[i] = future.result()
+
+        def submit_ready_matches() -> None:
             if results[reference] is None:
-                continue
-            if ref_match is None:
-                ref_match = _for_matching(results[reference][0], schedules)
+                return
+            ref_match = _for_matching(results[reference][0], schedules)
             for p in others:
                 if results[p] is not None and p not in match_futures:
                     match_futures[p] = runner.submit(
@@ -552,9 +551,15 @@ def analyze_poses(
                         poses[p],
                         schedules,
                     )
+
+        for future in as_completed(pending):
+            results[pending[future]] = future.result()
+            if runner.parallel:  # in this process a match would run now: keep the stages apart
+                submit_ready_matches()
         spectra = [r[0] for r in results]
         timings["spectra_curvature"] = time.perf_counter() - t0
         t1 = time.perf_counter()
+        submit_ready_matches()
         matched = [match_futures[p].result() for p in others]
         matched = _retry_failed_maps(
             matched,
