@@ -65,6 +65,13 @@ RETRY_ANGLES = (0.0, np.pi / 8, np.pi / 4, 3 * np.pi / 8)
 RETRY_PAIR_RTOL = 0.05
 
 
+#: Convergence tolerance of each pose's eigensolve (the library default is 1e-9). Measured on a
+#: Sumner horse pose, 131 eigenpairs, against a 1e-11 solve: eigenvalues agree to 2.4e-14
+#: (relative to the largest) and every eigenvector to 1 − 2.6e-15 in the mass inner product,
+#: as at 1e-9, with 432 instead of 464 solves (0.41 s instead of 0.49 s).
+SPECTRUM_TOL = 1e-8
+
+
 class MapQualityWarning(SpectralPoseWarning):
     """A pose's correspondence to the reference looks unreliable (its map distortion)."""
 
@@ -267,7 +274,7 @@ def _spectrum_and_curvature(
 ) -> tuple[Spectrum, np.ndarray]:
     with threadpool_limits(1):
         op = LaplaceOperator(mesh)
-        spec = op.spectrum(k)
+        spec = op.spectrum(k, tol=SPECTRUM_TOL)
         if k_smooth:
             h = smoothed_mean_curvature(mesh, spec, k_smooth, smoothing=smoothing, operator=op)
         else:
