@@ -320,6 +320,20 @@ def _near_degenerate_pairs(reference: Spectrum, pose: Spectrum, d: int) -> list[
     return out[:2]
 
 
+#: Two of the reference's first eigenvalues closer than this (relative) are one degenerate
+#: eigenspace: a rotationally symmetric reference (measured: CraGL's cube and cylinder 0.0,
+#: every other shared reference ≥ 0.023). Every pose then gets the retry's wider search:
+#: measured, curvature-range AUC of CraGL's cube 0.69 → 0.81 (median over 10 vertex orders;
+#: 0.75 in the 3 worst), rigid-fit residual 0.55 → 0.72; the cylinder 0.89 (unchanged), its
+#: residual 0.81 → 0.88.
+DEGENERATE_RTOL = 0.005
+
+
+def _has_degenerate_pair(spectrum: Spectrum, d: int) -> bool:
+    lam = spectrum.eigenvalues[spectrum.n_zero : spectrum.n_zero + d]
+    return bool(np.any(np.diff(lam) < DEGENERATE_RTOL * lam[1:]))
+
+
 def _rematch(
     reference: Spectrum,
     pose: Spectrum,
@@ -355,12 +369,15 @@ def _retry_failed_maps(
     The sign search fails when a pose mixes two eigenfunctions with close eigenvalues by a
     rotation that is not a quarter turn (measured: Sumner's cat-04). The retry searches one
     more eigenfunction and rotations of near-degenerate pairs; the lowest-distortion map wins.
+    On a rotationally symmetric reference (:func:`_has_degenerate_pair`) the median itself is
+    unreliable (CraGL's cube: every pose's map partly twisted), so every pose is retried.
     """
     dist = np.array([c.distortion for c in matched])
-    if len(others) < 3:
+    symmetric = _has_degenerate_pair(spectra[reference], 5)
+    if len(others) < 3 and not symmetric:
         return matched
     med = float(np.median(dist))
-    bad = [j for j in range(len(others)) if dist[j] > RETRY_DISTORTION * med]
+    bad = [j for j in range(len(others)) if symmetric or dist[j] > RETRY_DISTORTION * med]
     if not bad:
         return matched
     d_init = 5  # spectral_correspondence's default is 4
@@ -468,7 +485,9 @@ def analyze_poses(
         registration-free maps, ``"heat"`` / ``"scalar"``: Spearman vs the oracle range on
         Sumner's horse 0.88 / 0.74, its decimated poses 0.80 / 0.51; CraGL AUC cheburashka
         0.60 / 0.57, cube 0.63 / 0.49, cylinder 0.90 / 0.88 (``"scalar"`` figures measured with
-        the previous release's maps; see :data:`~spectralpose.curvature.HEAT_TIME`).
+        the previous release's maps; see :data:`~spectralpose.curvature.HEAT_TIME`). With the
+        symmetric reference's wide search (:data:`DEGENERATE_RTOL`) ``"heat"`` gives the cube
+        0.81 and the cylinder 0.89.
     signal : {"curvature_range", "rigidity_residual"}
         Which articulation signal classifies the vertices (both are always computed). The
         paper's curvature range is the default: measured through the registration-free

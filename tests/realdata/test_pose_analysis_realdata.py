@@ -147,14 +147,18 @@ def _dmat(path: Path) -> np.ndarray:
 
 
 # AUC floors of curvature_range and rigidity_residual through the registration-free map, set
-# below the measured values (cylinder 0.90 / 0.82, cube 0.63 / 0.53, cheburashka 0.60 / 0.49;
-# the cylinder's degenerate eigenspaces make it vary between installs: 0.88-0.90 measured).
-# Issue targets: 0.85 cheburashka, 0.80 the others — met on the cylinder only. The cube's
-# 4-fold symmetric box defeats the correspondence (9-60% of the vertices matched per pose);
-# on cheburashka even the true correspondence gives the curvature range only 0.62 (its
-# articulated label covers 73% of the surface, most of it moving in one pose of six), and a
-# 5%·√area map is too noisy for the rigid-fit residual (0.90 through the true map).
-CRAGL_FLOORS = {"cylinder": (0.80, 0.75), "cube": (0.55, 0.45), "cheburashka": (0.55, 0.42)}
+# below the measured values (cylinder 0.89 / 0.88, cube 0.81 / 0.72, cheburashka 0.59 / 0.49).
+# Issue targets: 0.85 cheburashka, 0.80 the others — met on the cylinder and the cube.
+# The cube's and the cylinder's rest shapes are rotationally symmetric (exactly degenerate
+# eigenspaces): every pose then gets the wide initial search (rotations within the degenerate
+# pairs), which took the cube from 0.69 / 0.55 to 0.81 / 0.72 and the cylinder's residual from
+# 0.81 to 0.88. Which rotation the eigensolver returns is arbitrary, so these figures depend
+# on the vertex order (see test_cube_auc_over_vertex_orders: 0.75-0.81 over 10 orders) and may
+# vary between installs (the cylinder 0.88-0.90). On cheburashka even the true correspondence
+# gives the curvature range only 0.62 (its articulated label covers 73% of the surface, most
+# of it moving in one pose of six), and a 5%·√area map is too noisy for the rigid-fit residual
+# (0.90 through the true map).
+CRAGL_FLOORS = {"cylinder": (0.80, 0.80), "cube": (0.74, 0.64), "cheburashka": (0.55, 0.42)}
 
 
 @pytest.mark.parametrize("name", sorted(CRAGL_FLOORS))
@@ -174,6 +178,27 @@ def test_cragl_articulated_auc(name):
     floor_range, floor_resid = CRAGL_FLOORS[name]
     assert a_range >= floor_range
     assert a_resid >= floor_resid
+
+
+def test_cube_auc_over_vertex_orders():
+    """The cube's figure does not hang on one vertex order: the poses' vertices are shuffled
+    (the eigensolver then returns other bases of the degenerate eigenspaces). Measured over 10
+    orders: curvature-range AUC 0.806 in 7, 0.747-0.760 in 3."""
+    root = require_data("cragl_skinning/cube")
+    folder = root / "cragl_skinning" / "cube"
+    meshes = [load(folder / "cube.obj")] + [load(p) for p in sorted(folder.glob("poses/*.obj"))]
+    label = _dmat(folder / "cube.DMAT").max(axis=1) < 0.9
+    got = []
+    for seed in (1, 2, 3, 4):
+        rng = np.random.default_rng(seed)
+        shuffled = [meshes[0]]
+        for m in meshes[1:]:
+            perm = rng.permutation(m.n_vertices)
+            shuffled.append(Mesh.from_arrays(m.vertices[perm], np.argsort(perm)[m.faces]))
+        got.append(auc(analyze_poses(shuffled, jobs=2).curvature_range, label))
+    print(f"\ncube AUC over shuffled vertex orders: {np.round(got, 3)}")
+    assert min(got) >= 0.72
+    assert np.median(got) >= 0.75
 
 
 def test_tosca_horse_correspondence():

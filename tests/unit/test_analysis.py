@@ -202,6 +202,34 @@ def test_retry_helpers_rotate_within_near_degenerate_pairs():
     assert not np.allclose(v[:, 1], spec.eigenvectors[:, 1])
 
 
+def test_symmetric_reference_searches_every_pose(figures, monkeypatch):
+    """A reference with a degenerate eigenspace (a surface of revolution) gets the wide search
+    for every pose, even with two poses; an asymmetric figure gets none of it."""
+    import spectralpose.analysis as analysis_module
+    from spectralpose.analysis import _has_degenerate_pair
+    from spectralpose.samples import capsule
+
+    tube = capsule()
+    assert _has_degenerate_pair(laplace_spectrum(tube, 8), 5)
+    assert not _has_degenerate_pair(laplace_spectrum(figures[0].mesh, 8), 5)
+    calls = []
+    original = analysis_module._rematch
+
+    def counting(*args):
+        calls.append(args[5:])  # d_init, pairs, angles
+        return original(*args)
+
+    monkeypatch.setattr(analysis_module, "_rematch", counting)
+    bent = Mesh.from_arrays(tube.vertices * [1.0, 1.1, 0.95], tube.faces)
+    a = analyze_poses([tube, bent], k_smooth=20, jobs=1)
+    assert calls and all(d == 5 for d, _, _ in calls)
+    assert {angles for _, _, angles in calls} >= {(0.0,), (np.pi / 8,)}  # the rotations
+    assert a.map_distortion[1] < 0.1
+    calls.clear()
+    analyze_poses([f.mesh for f in figures[:2]], k_smooth=20, jobs=1)
+    assert calls == []
+
+
 def _kabsch_residuals_twin(reference: Mesh, pose: np.ndarray, size: int) -> np.ndarray:
     """Slow twin of ``rigid_fit_residuals``: an explicit best rotation-or-reflection per vertex."""
     from spectralpose.rigidity import _neighbourhoods
