@@ -262,3 +262,23 @@ def test_rigid_fit_residuals_closed_form_matches_explicit_kabsch():
     assert res[0].max() < 1e-6
     np.testing.assert_allclose(res[1], _kabsch_residuals_twin(sphere, bent, 12), rtol=1e-9)
     assert res[1].min() > 0.01
+
+
+def test_joints_from_the_analysis_of_procedural_poses(figures, analysis):
+    """The whole chain on unregistered procedural poses: the analysis' signal carried to the
+    reference's skeleton puts every articulation joint next to a true bending joint (within two
+    joint radii). Measured on these 3 quadruped poses: 7 articulation joints, all next to a true
+    one; 8 of the 12 true joints found (the humanoid: 4 joints, 7 of 10)."""
+    from spectralpose import detect_joints, extract_skeleton
+
+    fig = figures[0]
+    skel = extract_skeleton(analysis.reference)
+    joints = detect_joints(skel, analysis)
+    assert joints.method == "articulation"
+    bending = fig.joint_parent >= 0
+    d = np.linalg.norm(joints.positions[:, None] - fig.joint_positions[bending][None], axis=2)
+    d /= fig.joint_radii[bending][None]
+    art = joints.kind == "articulation"
+    assert art.sum() >= 5
+    assert np.all(d[art].min(axis=1) < 2.0)
+    assert np.mean(d.min(axis=0) < 2.0) >= 0.6
