@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from . import _core
+from . import _core  # type: ignore[attr-defined]  # compiled extension, no stub
 from .mesh import Topology
 
 __all__ = [
@@ -28,8 +28,10 @@ def topology_native(vertices: np.ndarray, faces: np.ndarray) -> Topology:
         np.ascontiguousarray(vertices, dtype=np.float64),
         np.ascontiguousarray(faces, dtype=np.int64),
     )
-    tuples = {k: tuple(int(x) for x in v) for k, v in raw.items() if isinstance(v, list)}
-    scalars = {k: int(v) for k, v in raw.items() if not isinstance(v, list)}
+    tuples: dict[str, Any] = {
+        k: tuple(int(x) for x in v) for k, v in raw.items() if isinstance(v, list)
+    }
+    scalars: dict[str, Any] = {k: int(v) for k, v in raw.items() if not isinstance(v, list)}
     return Topology(**scalars, **tuples)
 
 

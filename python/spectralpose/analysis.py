@@ -219,7 +219,8 @@ class PoseAnalysis:
         }
         arrays["meta"] = np.array(json.dumps(meta, sort_keys=True))
         tmp = path.with_name(path.name + ".tmp.npz")
-        np.savez_compressed(tmp, **arrays)
+        # numpy's stub lets **kwds match allow_pickle: bool
+        np.savez_compressed(tmp, **arrays)  # type: ignore[arg-type]
         tmp.replace(path)
         return path
 

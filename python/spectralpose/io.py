@@ -195,9 +195,9 @@ def _tokenize(
     control = np.flatnonzero(_CONTROL[buf])
     if control.size:
         b = int(control[0])
-        line = first_line + int(np.count_nonzero(buf[:b] == _NEWLINE))
+        bad_line = first_line + int(np.count_nonzero(buf[:b] == _NEWLINE))
         raise MeshFileError(
-            f"{path}: binary data in a text {fmt} file (byte 0x{int(buf[b]):02x}, line {line}, "
+            f"{path}: binary data in a text {fmt} file (byte 0x{int(buf[b]):02x}, line {bad_line}, "
             f"byte {offset + b}); check that the file really is {fmt} text and is not corrupted"
         )
     newline = np.flatnonzero(buf == _NEWLINE)
@@ -782,9 +782,9 @@ def _read_ply_binary_element(
             run += dtypes[i].itemsize
     segments.append((run, None))
     readers = {
-        i: (struct.Struct(endian + _STRUCT_CODES[p.count_dtype]), cdtypes[i].itemsize)
-        for i, p in enumerate(props)
-        if p.count_dtype is not None
+        i: (struct.Struct(endian + _STRUCT_CODES[p.count_dtype]), c_dt.itemsize)
+        for i, (p, c_dt) in enumerate(zip(props, cdtypes, strict=True))
+        if p.count_dtype is not None and c_dt is not None
     }
     n = len(data)
     seg_start = [np.empty(el.count, dtype=np.int64) for _ in segments]

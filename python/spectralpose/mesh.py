@@ -347,7 +347,10 @@ def topology_numpy(vertices: np.ndarray, faces: np.ndarray) -> Topology:
         e_per = np.bincount(blabel[b_local[:, 0]], minlength=n_bcomp)
         v_per = np.bincount(blabel, minlength=n_bcomp)
         loops_per_bcomp = e_per - v_per + 1
-        comp_loops = np.bincount(comp_of_bcomp, weights=loops_per_bcomp, minlength=n_comp)
+        # float64 (weighted bincount); cast to int64 below
+        comp_loops: np.ndarray = np.bincount(
+            comp_of_bcomp, weights=loops_per_bcomp, minlength=n_comp
+        )
     else:
         comp_loops = np.zeros(n_comp)
     comp_loops = comp_loops.astype(np.int64)

@@ -33,7 +33,7 @@ import logging
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING, Literal, cast
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -285,10 +285,11 @@ def _palette(k: int) -> np.ndarray:
     """RGB float colour of part labels ``0 .. k-1``: a fixed sequence, so a label's colour does
     not depend on how many parts there are (poses and pictures agree)."""
     from matplotlib import colormaps
-    from matplotlib.colors import hsv_to_rgb
+    from matplotlib.colors import ListedColormap, hsv_to_rgb
 
-    tab10 = np.asarray(colormaps["tab10"].colors)
-    tab20 = np.asarray(colormaps["tab20"].colors)
+    # tab10 / tab20 are ListedColormaps; the registry is typed as plain Colormap
+    tab10 = np.asarray(cast(ListedColormap, colormaps["tab10"]).colors)
+    tab20 = np.asarray(cast(ListedColormap, colormaps["tab20"]).colors)
     grey = 7  # tab10's grey is the articulated band's colour: left out
     base = np.concatenate([np.delete(tab10, grey, axis=0), np.delete(tab20[1::2], grey, axis=0)])
     if k <= base.shape[0]:

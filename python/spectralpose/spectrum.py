@@ -23,7 +23,7 @@ import time
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import scipy.linalg as sla
@@ -302,7 +302,7 @@ class LaplaceOperator:
                 self.stiffness.toarray(), np.diag(self.mass), subset_by_index=[0, k - 1]
             )
             theta, y = 1.0 / (lam_d - self.sigma), sqrt_m[:, None] * x_d
-            stats = {"solves": 0, "restarts": 0, "dense": True}
+            stats: dict[str, Any] = {"solves": 0, "restarts": 0, "dense": True}
         elif method == "krylov-schur":
             # Deflate the known kernel of L exactly: one constant per connected component.
             # Without it the huge θ_0 = 1/|σ| sets a rounding floor far above tol for the rest.

@@ -140,7 +140,7 @@ def reeb_graph_reference(faces: np.ndarray, field: np.ndarray) -> nx.Graph:
     edges = np.unique(e, axis=0)
     lo = np.minimum(rank[edges[:, 0]], rank[edges[:, 1]])
     hi = np.maximum(rank[edges[:, 0]], rank[edges[:, 1]])
-    edge_id = {(int(a), int(b)): i for i, (a, b) in enumerate(edges)}
+    edge_id: dict[tuple[int, ...], int] = {(int(a), int(b)): i for i, (a, b) in enumerate(edges)}
     face_edges = np.array(
         [
             [edge_id[tuple(sorted((int(f[j]), int(f[(j + 1) % 3]))))] for j in range(3)]

@@ -129,7 +129,8 @@ class Contours:
         w = np.linalg.norm(b - a, axis=1)
         mid = 0.5 * (a + b)
         total = np.bincount(poly, weights=w, minlength=self.n_polylines)
-        out = np.stack(
+        # float64: weighted bincounts always are (the stub types them as intp)
+        out: np.ndarray = np.stack(
             [
                 np.bincount(poly, weights=w * mid[:, d], minlength=self.n_polylines)
                 for d in range(3)
