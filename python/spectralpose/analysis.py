@@ -444,14 +444,7 @@ class _Runner:
 
 def _for_matching(spectrum: Spectrum, schedules: tuple) -> Spectrum:
     """The eigenpairs a match reads (the largest schedule's), so that less is sent to a worker."""
-    from dataclasses import replace
-
-    k = min(spectrum.k, spectrum.n_zero + max(k for k, _ in schedules) + 1)
-    return replace(
-        spectrum,
-        eigenvalues=spectrum.eigenvalues[:k].copy(),
-        eigenvectors=np.ascontiguousarray(spectrum.eigenvectors[:, :k]),
-    )
+    return spectrum.truncated(min(spectrum.k, spectrum.n_zero + max(k for k, _ in schedules) + 1))
 
 
 def analyze_poses(

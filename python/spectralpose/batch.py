@@ -297,17 +297,6 @@ def params_hash(parameters: BatchParameters, digests: Sequence[str], kind: str) 
     return hashlib.sha256(payload.encode()).hexdigest()
 
 
-def _truncated(spectrum: Any, k: int) -> Any:
-    """The first ``k`` eigenpairs of a spectrum (same mass, area and kernel)."""
-    from dataclasses import replace
-
-    return replace(
-        spectrum,
-        eigenvalues=spectrum.eigenvalues[:k].copy(),
-        eigenvectors=np.ascontiguousarray(spectrum.eigenvectors[:, :k]),
-    )
-
-
 def _now() -> str:
     return datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
 
@@ -824,7 +813,7 @@ def analyze_files(
             and all(s.k >= k_need for s in analysis.spectra)
         ):
             # the analysis' spectra (same meshes, more pairs): truncated, not recomputed
-            spectra = [_truncated(s, k_need) for s in analysis.spectra]
+            spectra = [s.truncated(k_need) for s in analysis.spectra]
         else:
             spectra = [laplace_spectrum(m, k_need) for m in meshes]
         (out / "spectra").mkdir(exist_ok=True)

@@ -21,7 +21,7 @@ import json
 import logging
 import time
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -102,6 +102,16 @@ class Spectrum:
     @property
     def n_vertices(self) -> int:
         return int(self.eigenvectors.shape[0])
+
+    def truncated(self, k: int) -> Spectrum:
+        """The first ``k`` eigenpairs (copies; same mass, area, kernel and solver record)."""
+        if not 1 <= k <= self.k:
+            raise ValueError(f"k: expected 1..{self.k} eigenpairs (got {k})")
+        return replace(
+            self,
+            eigenvalues=self.eigenvalues[:k].copy(),
+            eigenvectors=np.ascontiguousarray(self.eigenvectors[:, :k]),
+        )
 
     def save(self, path: str | Path) -> Path:
         """Write to ``.npz`` (arrays) with the solver record as JSON inside; no pickle."""

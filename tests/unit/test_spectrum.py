@@ -216,3 +216,15 @@ def test_unreferenced_vertices_are_refused():
         laplace_spectrum(mesh, 5)
     spec = laplace_spectrum(mesh.largest_component().mesh, 5)
     assert spec.n_vertices == s.n_vertices
+
+
+def test_truncated_spectrum_is_a_copy_of_the_first_pairs():
+    spec = laplace_spectrum(icosphere(2), 12)
+    head = spec.truncated(5)
+    assert head.k == 5 and head.n_zero == spec.n_zero and head.area == spec.area
+    np.testing.assert_array_equal(head.eigenvectors, spec.eigenvectors[:, :5])
+    np.testing.assert_array_equal(head.eigenvalues, spec.eigenvalues[:5])
+    assert head.eigenvectors.flags.c_contiguous
+    assert not np.shares_memory(head.eigenvectors, spec.eigenvectors)
+    with pytest.raises(ValueError, match=r"k: expected 1\.\.12 eigenpairs \(got 13\)"):
+        spec.truncated(13)
