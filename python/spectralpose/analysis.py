@@ -27,7 +27,7 @@ from .correspondence import (
 )
 from .curvature import mean_curvature, smoothed_mean_curvature
 from .dna import shape_dna, shape_dna_distance
-from .errors import MeshQualityWarning, SpectralPoseWarning
+from .errors import MeshQualityWarning, SpectralPoseWarning, check_choice
 from .mesh import Mesh
 from .rigidity import otsu_threshold, rigid_fit_residuals, segment_parts
 from .spectrum import LaplaceOperator, Spectrum
@@ -36,8 +36,10 @@ __all__ = ["AnalysisParameters", "MapQualityWarning", "PoseAnalysis", "analyze_p
 
 log = logging.getLogger(__name__)
 
-Signal = Literal["rigidity_residual", "curvature_range"]
+Signal = Literal["curvature_range", "rigidity_residual"]
 Smoothing = Literal["heat", "scalar"]
+SIGNALS: tuple[Signal, ...] = ("curvature_range", "rigidity_residual")
+SMOOTHINGS: tuple[Smoothing, ...] = ("heat", "scalar")
 
 #: Shape-DNA distance (area form, index-weighted, 10 values) relative to the reference's own
 #: weighted DNA norm above which two "poses" are probably different models. Measured: within
@@ -422,7 +424,10 @@ class _Runner:
     def __init__(self, jobs: int, n_tasks: int) -> None:
         workers = min(jobs, n_tasks)
         self.pool = ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
-        self.parallel = self.pool is not None
+
+    @property
+    def parallel(self) -> bool:
+        return self.pool is not None
 
     def submit(self, fn, *args) -> Future:
         if self.pool is not None:
@@ -515,16 +520,10 @@ def analyze_poses(
     if not -n_poses <= reference < n_poses:
         raise ValueError(f"reference: index {reference} out of range for {n_poses} poses")
     reference %= n_poses
-    if signal not in ("rigidity_residual", "curvature_range"):
-        raise ValueError(
-            f"signal: unknown {signal!r}; use 'rigidity_residual' or 'curvature_range'"
-        )
+    check_choice("signal", signal, SIGNALS)
     jobs = int(jobs) if jobs else min(4, os.cpu_count() or 1)
     schedules = tuple((int(k), int(st)) for k, st in schedules)
-    if curvature_smoothing not in ("heat", "scalar"):
-        raise ValueError(
-            f"curvature_smoothing: unknown {curvature_smoothing!r}; use 'heat' or 'scalar'"
-        )
+    check_choice("curvature_smoothing", curvature_smoothing, SMOOTHINGS)
     params = AnalysisParameters(
         reference,
         schedules,

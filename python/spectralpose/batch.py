@@ -66,7 +66,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .errors import SpectralPoseError
+from .errors import SpectralPoseError, check_choice
 
 __all__ = [
     "RESULT_SCHEMA",
@@ -148,14 +148,8 @@ class BatchParameters:
             raise ValueError(f"k: must be at least n_dna = {self.n_dna} (got {self.k})")
         if self.k_smooth is not None and self.k_smooth < 1:
             raise ValueError(f"k_smooth: must be positive or None (got {self.k_smooth})")
-        if self.curvature_smoothing not in ("heat", "scalar"):
-            raise ValueError(
-                f"curvature_smoothing: unknown {self.curvature_smoothing!r}; use 'heat' or 'scalar'"
-            )
-        if self.signal not in ("curvature_range", "rigidity_residual"):
-            raise ValueError(
-                f"signal: unknown {self.signal!r}; use 'curvature_range' or 'rigidity_residual'"
-            )
+        check_choice("curvature_smoothing", self.curvature_smoothing, ("heat", "scalar"))
+        check_choice("signal", self.signal, ("curvature_range", "rigidity_residual"))
         if self.up not in ("x", "y", "z", "auto"):
             raise ValueError(f"up: unknown axis {self.up!r}; pass 'x', 'y', 'z' or 'auto'")
 

@@ -45,3 +45,11 @@ class MeshQualityWarning(SpectralPoseWarning):
 
 class SpectrumWarning(SpectralPoseWarning):
     """A spectrum was computed but is unusual (several zero eigenvalues, ...)."""
+
+
+def check_choice(name: str, value: object, choices: tuple[str, ...]) -> None:
+    """Raise ``ValueError("<name>: unknown 'v'; use 'a', 'b' or 'c'")`` unless ``value`` is one
+    of ``choices``."""
+    if value not in choices:
+        listed = ", ".join(repr(c) for c in choices[:-1]) + f" or {choices[-1]!r}"
+        raise ValueError(f"{name}: unknown {value!r}; use {listed}")

@@ -83,8 +83,8 @@ def rigid_fit_residuals(reference: Mesh, poses: list[np.ndarray], *, size: int =
     nbr = _neighbourhoods(reference, size)
     x = reference.vertices[nbr]  # (n, s, 3)
     xc = x - x.mean(axis=1, keepdims=True)
-    radius = np.sqrt(np.mean(np.sum(xc**2, axis=2), axis=1)) + 1e-300
     x2 = np.sum(xc**2, axis=(1, 2))
+    radius = np.sqrt(x2 / nbr.shape[1]) + 1e-300  # RMS distance to the centroid
     out = np.zeros((len(poses), reference.n_vertices))
     for p, y_all in enumerate(poses):
         y = y_all[nbr]
