@@ -286,11 +286,24 @@ def _spectrum_and_curvature(
 
 
 def _match(
-    reference: Spectrum, pose: Spectrum, ref_mesh: Mesh, pose_mesh: Mesh, schedules: tuple
+    reference: Spectrum,
+    pose: Spectrum,
+    ref_mesh: Mesh,
+    pose_mesh: Mesh,
+    schedules: tuple,
+    d_init: int = 4,
+    pairs: tuple[int, ...] = (),
+    angles: tuple[float, ...] = (),
 ) -> Correspondence:
+    """One pose's map; a retry rotates the pose's near-degenerate ``pairs`` by ``angles``."""
     with threadpool_limits(1):
         return spectral_correspondence(
-            reference, pose, reference_mesh=ref_mesh, pose_mesh=pose_mesh, schedules=schedules
+            reference,
+            _rotated(pose, pairs, angles) if pairs else pose,
+            reference_mesh=ref_mesh,
+            pose_mesh=pose_mesh,
+            schedules=schedules,
+            d_init=d_init,
         )
 
 
@@ -328,34 +341,16 @@ def _near_degenerate_pairs(reference: Spectrum, pose: Spectrum, d: int) -> list[
 #: every other shared reference ≥ 0.023). Every pose then gets the retry's wider search:
 #: measured, curvature-range AUC of CraGL's cube 0.69 → 0.81 (median over 10 vertex orders;
 #: 0.75 in the 3 worst), rigid-fit residual 0.55 → 0.72; the cylinder 0.89 (unchanged), its
-#: residual 0.81 → 0.88.
+#: residual 0.81 → 0.88. The cube's spread comes from the sign search's 1000-vertex sample,
+#: which decides between nearly tied patterns: all its 1538 vertices as that sample gave
+#: 0.79–0.80 in every order, but other maps, on which the joints came out worse (0.5 / 0.4
+#: instead of 0.6 / 0.6), so the sample size stayed.
 DEGENERATE_RTOL = 0.005
 
 
 def _has_degenerate_pair(spectrum: Spectrum, d: int) -> bool:
     lam = spectrum.eigenvalues[spectrum.n_zero : spectrum.n_zero + d]
     return bool(np.any(np.diff(lam) < DEGENERATE_RTOL * lam[1:]))
-
-
-def _rematch(
-    reference: Spectrum,
-    pose: Spectrum,
-    ref_mesh: Mesh,
-    pose_mesh: Mesh,
-    schedules: tuple,
-    d_init: int,
-    pairs: tuple[int, ...],
-    angles: tuple[float, ...],
-) -> Correspondence:
-    with threadpool_limits(1):
-        return spectral_correspondence(
-            reference,
-            _rotated(pose, pairs, angles) if pairs else pose,
-            reference_mesh=ref_mesh,
-            pose_mesh=pose_mesh,
-            schedules=schedules,
-            d_init=d_init,
-        )
 
 
 def _retry_failed_maps(
@@ -365,6 +360,7 @@ def _retry_failed_maps(
     poses: list[Mesh],
     reference: int,
     schedules: tuple,
+    symmetric: bool,
     runner: _Runner,
 ) -> list[Correspondence]:
     """Maps whose distortion is far above the median get a wider initial search.
@@ -376,7 +372,6 @@ def _retry_failed_maps(
     unreliable (CraGL's cube: every pose's map partly twisted), so every pose is retried.
     """
     dist = np.array([c.distortion for c in matched])
-    symmetric = _has_degenerate_pair(spectra[reference], 5)
     if len(others) < 3 and not symmetric:
         return matched
     med = float(np.median(dist))
@@ -397,7 +392,7 @@ def _retry_failed_maps(
             owner.append(j)
     log.info("retrying %d maps with %d wider searches", len(bad), len(tasks))
     out = list(matched)
-    for j, c in zip(owner, runner.map(_rematch, tasks), strict=True):
+    for j, c in zip(owner, runner.map(_match, tasks), strict=True):
         if c.distortion < out[j].distortion:
             out[j] = c
     for j in bad:
@@ -587,6 +582,7 @@ def analyze_poses(
             poses,
             reference,
             schedules,
+            _has_degenerate_pair(spectra[reference], 5),
             runner,
         )
     ref_spec = spectra[reference]

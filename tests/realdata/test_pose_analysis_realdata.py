@@ -152,12 +152,15 @@ def _dmat(path: Path) -> np.ndarray:
 # The cube's and the cylinder's rest shapes are rotationally symmetric (exactly degenerate
 # eigenspaces): every pose then gets the wide initial search (rotations within the degenerate
 # pairs), which took the cube from 0.69 / 0.55 to 0.81 / 0.72 and the cylinder's residual from
-# 0.81 to 0.88. Which rotation the eigensolver returns is arbitrary, so these figures depend
-# on the vertex order (see test_cube_auc_over_vertex_orders: 0.75-0.81 over 10 orders) and may
-# vary between installs (the cylinder 0.88-0.90). On cheburashka even the true correspondence
-# gives the curvature range only 0.62 (its articulated label covers 73% of the surface, most
-# of it moving in one pose of six), and a 5%·√area map is too noisy for the rigid-fit residual
-# (0.90 through the true map).
+# 0.81 to 0.88. The cube's sign patterns nearly tie, so its figure hangs on the 1000-vertex
+# sign-search sample (0.75-0.81 over 10 vertex orders, see test_cube_auc_over_vertex_orders);
+# all its 1538 vertices as the sample gave 0.79-0.80 in every order, but joints 0.5 / 0.4
+# instead of 0.6 / 0.6 (test_skeleton_realdata), so the default stayed. The cylinder varied
+# between installs (0.88-0.90).
+# On cheburashka even the true correspondence gives the curvature range only 0.62 (0.74
+# unsmoothed: its articulated label covers 73% of the surface, most of it moving in one pose
+# of six), and a 5%·√area map is too noisy for the rigid-fit residual (0.90 through the true
+# map).
 CRAGL_FLOORS = {"cylinder": (0.80, 0.80), "cube": (0.74, 0.64), "cheburashka": (0.55, 0.42)}
 
 
@@ -181,9 +184,10 @@ def test_cragl_articulated_auc(name):
 
 
 def test_cube_auc_over_vertex_orders():
-    """The cube's figure does not hang on one vertex order: the poses' vertices are shuffled
-    (the eigensolver then returns other bases of the degenerate eigenspaces). Measured over 10
-    orders: curvature-range AUC 0.806 in 7, 0.747-0.760 in 3."""
+    """How much the cube's figure hangs on the vertex order: the poses' vertices are shuffled,
+    which changes the correspondence's random vertex samples (the sign search's 1000 decide
+    between nearly tied patterns). Measured over 10 orders: curvature-range AUC 0.806 in 7,
+    0.747-0.760 in 3."""
     root = require_data("cragl_skinning/cube")
     folder = root / "cragl_skinning" / "cube"
     meshes = [load(folder / "cube.obj")] + [load(p) for p in sorted(folder.glob("poses/*.obj"))]

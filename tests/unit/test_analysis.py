@@ -213,21 +213,22 @@ def test_symmetric_reference_searches_every_pose(figures, monkeypatch):
     assert _has_degenerate_pair(laplace_spectrum(tube, 8), 5)
     assert not _has_degenerate_pair(laplace_spectrum(figures[0].mesh, 8), 5)
     calls = []
-    original = analysis_module._rematch
+    original = analysis_module._match
 
     def counting(*args):
-        calls.append(args[5:])  # d_init, pairs, angles
+        calls.append(args[5:])  # retries: d_init, pairs, angles
         return original(*args)
 
-    monkeypatch.setattr(analysis_module, "_rematch", counting)
+    monkeypatch.setattr(analysis_module, "_match", counting)
     bent = Mesh.from_arrays(tube.vertices * [1.0, 1.1, 0.95], tube.faces)
     a = analyze_poses([tube, bent], k_smooth=20, jobs=1)
-    assert calls and all(d == 5 for d, _, _ in calls)
-    assert {angles for _, _, angles in calls} >= {(0.0,), (np.pi / 8,)}  # the rotations
+    retries = [c for c in calls if c]
+    assert retries and all(d == 5 for d, _, _ in retries)
+    assert {angles for _, _, angles in retries} >= {(0.0,), (np.pi / 8,)}  # the rotations
     assert a.map_distortion[1] < 0.1
     calls.clear()
     analyze_poses([f.mesh for f in figures[:2]], k_smooth=20, jobs=1)
-    assert calls == []
+    assert calls == [()]  # one plain match, no retry
 
 
 def _kabsch_residuals_twin(reference: Mesh, pose: np.ndarray, size: int) -> np.ndarray:
