@@ -322,6 +322,13 @@ def _sample_graph_distortion(
 #: cheburashka (0.83 instead of 0.97 matched).
 FINE_STEPS_UP_TO = 21
 
+#: The refinement schedules are compared on every this-many-th refinement sample (a quarter
+#: of the work each at 2), then only the winner runs on the whole sample. Measured against
+#: comparing on the whole sample: the same schedule and figures on Sumner horse, cat and its
+#: decimated poses, CraGL cube and cheburashka (the cylinder's AUC 0.893 → 0.885), and 3-8%
+#: less time for the 11 horse poses.
+COMPARE_EVERY = 2
+
 
 def _schedule_ks(k0: int, k_final: int, step: int) -> list[int]:
     """Basis sizes after the first (``k0``): ``step`` apart up to :data:`FINE_STEPS_UP_TO`,
@@ -354,9 +361,10 @@ def spectral_correspondence(
     reference, pose : Spectrum
         One component each, with at least ``max(k_final)`` eigenpairs.
     reference_mesh, pose_mesh : Mesh, optional
-        The meshes of the spectra. With them, every schedule is run and the one whose sample
-        map has the lowest edge-length distortion (:func:`map_distortion` over a neighbour
-        graph of the samples) is taken to full resolution; without them, only the first
+        The meshes of the spectra. With them, every schedule is run on every
+        :data:`COMPARE_EVERY`-th refinement sample, and the one whose sample map has the lowest
+        edge-length distortion (:func:`map_distortion` over a neighbour graph of the samples)
+        is run on the whole sample and taken to full resolution; without them, only the first
         schedule runs.
     schedules : tuple of (k_final, step)
         Refinement schedules: the basis grows by ``step`` eigenfunctions up to ``k_final``.
@@ -425,20 +433,26 @@ def spectral_correspondence(
     a2, b2, w2 = phi_r[r2], phi_p[p2], weights(r2)
     init, _ = nearest_neighbors(a2[:, :k0], b2[:, cols] * signs)
     init, _, _ = _zoomout(a2, b2, w2, init, [k0])  # every schedule's first step
-    sample_distortion = None
+    k_final, step = schedules[0]
     if len(schedules) > 1:
+        # compare the schedules on every other sample (a quarter of the work each); only the
+        # winner runs on the whole sample
         assert reference_mesh is not None and pose_mesh is not None
-        sample_distortion = _sample_graph_distortion(reference_mesh, pose_mesh, r2, p2)
-    chosen: tuple[float, np.ndarray] | None = None
-    for k_final, step in schedules:
-        ks = _schedule_ks(k0, k_final, step)
-        match = _zoomout(a2, b2, w2, init, ks)[0] if ks else init
-        c = a2[:, :k_final].T @ (w2[:, None] * b2[match, :k_final])
-        score = sample_distortion(match) if sample_distortion is not None else np.nan
-        if chosen is None or score < chosen[0]:
-            chosen = (score, c)
-    assert chosen is not None
-    c = chosen[1]
+        r3, p3 = r2[::COMPARE_EVERY], p2[::COMPARE_EVERY]
+        a3, b3 = phi_r[r3], phi_p[p3]
+        init3, _ = nearest_neighbors(a3[:, :k0], b3[:, cols] * signs)
+        init3, _, _ = _zoomout(a3, b3, weights(r3), init3, [k0])
+        sample_distortion = _sample_graph_distortion(reference_mesh, pose_mesh, r3, p3)
+        lowest = np.inf
+        for kf, st in schedules:
+            ks = _schedule_ks(k0, kf, st)
+            match = _zoomout(a3, b3, weights(r3), init3, ks)[0] if ks else init3
+            score = sample_distortion(match)
+            if score < lowest:
+                lowest, k_final, step = score, kf, st
+    ks = _schedule_ks(k0, k_final, step)
+    match = _zoomout(a2, b2, w2, init, ks)[0] if ks else init
+    c = a2[:, :k_final].T @ (w2[:, None] * b2[match, :k_final])
 
     # 3. full resolution, the chosen schedule only
     k_final = c.shape[0]

@@ -147,7 +147,7 @@ def _dmat(path: Path) -> np.ndarray:
 
 
 # AUC floors of curvature_range and rigidity_residual through the registration-free map, set
-# below the measured values (cylinder 0.89 / 0.88, cube 0.81 / 0.72, cheburashka 0.59 / 0.49).
+# below the measured values (cylinder 0.89 / 0.87, cube 0.81 / 0.72, cheburashka 0.59 / 0.49).
 # Issue targets: 0.85 cheburashka, 0.80 the others — met on the cylinder and the cube.
 # The cube's and the cylinder's rest shapes are rotationally symmetric (exactly degenerate
 # eigenspaces): every pose then gets the wide initial search (rotations within the degenerate

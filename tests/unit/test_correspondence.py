@@ -31,3 +31,25 @@ def test_schedule_steps_are_fine_only_at_low_k():
     assert ks[:8] == list(range(7, 22, 2)) and ks[-1] == 40
     assert np.all(np.diff(ks)[8:] <= 4) and np.all(np.diff(ks) > 0)
     assert _schedule_ks(5, 5, 2) == []
+
+
+def test_two_schedules_return_the_winners_own_map():
+    """The schedules are compared on a subsample; the winner then runs on the whole sample
+    from the same start, so its map is exactly the one that schedule alone gives."""
+    from spectralpose import laplace_spectrum
+    from spectralpose.correspondence import spectral_correspondence
+    from spectralpose.samples import figure_poses
+
+    figs = figure_poses(2, kind="quadruped", seed=0, resolution=32)
+    meshes = [f.mesh for f in figs]
+    spectra = [laplace_spectrum(m, 61) for m in meshes]
+    schedules = ((60, 4), (40, 2))
+    both = spectral_correspondence(*spectra, reference_mesh=meshes[0], pose_mesh=meshes[1])
+    k_final = both.functional_map.shape[0]
+    winner = next(s for s in schedules if s[0] == k_final)
+    alone = spectral_correspondence(
+        *spectra, reference_mesh=meshes[0], pose_mesh=meshes[1], schedules=(winner,)
+    )
+    np.testing.assert_array_equal(both.match, alone.match)
+    np.testing.assert_array_equal(both.functional_map, alone.functional_map)
+    assert both.distortion == alone.distortion
