@@ -426,9 +426,9 @@ def spectral_correspondence(
     assert best is not None
     _, signs, cols = best
 
-    # 2. spectral upsampling on a larger sample, each schedule from the same start; the sample
-    #    map of lowest distortion goes on (measured on Sumner horse and cat and CraGL
-    #    cheburashka poses: the same choice as the full-resolution distortion in every case)
+    # 2. spectral upsampling on a larger sample; the schedule whose sample map has the lowest
+    #    distortion goes on (measured on Sumner horse and cat and CraGL cheburashka poses: the
+    #    same choice as the full-resolution distortion in every case)
     r2, p2 = _sample(reference, n_samples, 3), _sample(pose, n_samples, 4)
     a2, b2, w2 = phi_r[r2], phi_p[p2], weights(r2)
     init, _ = nearest_neighbors(a2[:, :k0], b2[:, cols] * signs)
@@ -439,14 +439,14 @@ def spectral_correspondence(
         # winner runs on the whole sample
         assert reference_mesh is not None and pose_mesh is not None
         r3, p3 = r2[::COMPARE_EVERY], p2[::COMPARE_EVERY]
-        a3, b3 = phi_r[r3], phi_p[p3]
+        a3, b3, w3 = phi_r[r3], phi_p[p3], weights(r3)
         init3, _ = nearest_neighbors(a3[:, :k0], b3[:, cols] * signs)
-        init3, _, _ = _zoomout(a3, b3, weights(r3), init3, [k0])
+        init3, _, _ = _zoomout(a3, b3, w3, init3, [k0])
         sample_distortion = _sample_graph_distortion(reference_mesh, pose_mesh, r3, p3)
         lowest = np.inf
         for kf, st in schedules:
             ks = _schedule_ks(k0, kf, st)
-            match = _zoomout(a3, b3, weights(r3), init3, ks)[0] if ks else init3
+            match = _zoomout(a3, b3, w3, init3, ks)[0] if ks else init3
             score = sample_distortion(match)
             if score < lowest:
                 lowest, k_final, step = score, kf, st
