@@ -10,7 +10,7 @@ import time
 import warnings
 from collections.abc import Sequence
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Literal
 
@@ -62,6 +62,10 @@ RETRY_DISTORTION = 1.5
 #: Rotation angles tried in a near-degenerate eigenspace pair on a retry (with the sign search,
 #: which covers the quarter turns, they sample O(2) every 22.5°).
 RETRY_ANGLES = (0.0, np.pi / 8, np.pi / 4, 3 * np.pi / 8)
+
+#: Non-constant eigenfunctions whose signs (and near-degenerate pairs' rotations) a retry
+#: searches; ``spectral_correspondence``'s default is 4.
+RETRY_D_INIT = 5
 
 #: Two eigenvalues closer than this (relative) form a near-degenerate pair on a retry.
 RETRY_PAIR_RTOL = 0.05
@@ -309,8 +313,6 @@ def _match(
 
 def _rotated(spectrum: Spectrum, pairs: tuple[int, ...], angles: tuple[float, ...]) -> Spectrum:
     """The spectrum with each pair ``(i, i+1)`` of non-constant eigenvectors rotated."""
-    from dataclasses import replace
-
     v = spectrum.eigenvectors.copy()
     for i, t in zip(pairs, angles, strict=True):
         a, b = spectrum.n_zero + i, spectrum.n_zero + i + 1
@@ -369,7 +371,7 @@ def _retry_failed_maps(
     rotation that is not a quarter turn (measured: Sumner's cat-04). The retry searches one
     more eigenfunction and rotations of near-degenerate pairs; the lowest-distortion map wins.
     On a rotationally symmetric reference (:func:`_has_degenerate_pair`) the median itself is
-    unreliable (CraGL's cube: every pose's map partly twisted), so every pose is retried.
+    unreliable (CraGL's cube: every pose's map partly wrong), so every pose is retried.
     """
     dist = np.array([c.distortion for c in matched])
     if len(others) < 3 and not symmetric:
@@ -378,16 +380,16 @@ def _retry_failed_maps(
     bad = [j for j in range(len(others)) if symmetric or dist[j] > RETRY_DISTORTION * med]
     if not bad:
         return matched
-    d_init = 5  # spectral_correspondence's default is 4
+    ref = spectra[reference]
     tasks, owner = [], []
     for j in bad:
         pose = spectra[others[j]]
-        pairs = tuple(_near_degenerate_pairs(spectra[reference], pose, d_init))
+        pairs = tuple(_near_degenerate_pairs(ref, pose, RETRY_D_INIT))
         grids = itertools.product(RETRY_ANGLES, repeat=len(pairs)) if pairs else [()]
         for angles in grids:
             tasks.append(
-                (spectra[reference], pose, poses[reference], poses[others[j]], schedules)
-                + (d_init, pairs, tuple(angles))
+                (ref, pose, poses[reference], poses[others[j]], schedules)
+                + (RETRY_D_INIT, pairs, tuple(angles))
             )
             owner.append(j)
     log.info("retrying %d maps with %d wider searches", len(bad), len(tasks))
@@ -549,25 +551,22 @@ def analyze_poses(
             for i in order
         }
         results: list = [None] * n_poses
+        heads: list = [None] * n_poses  # the eigenpairs a match reads
         match_futures: dict[int, Future] = {}
 
         def submit_ready_matches() -> None:
-            if results[reference] is None:
+            if heads[reference] is None:
                 return
-            ref_match = _for_matching(results[reference][0], schedules)
             for p in others:
-                if results[p] is not None and p not in match_futures:
+                if heads[p] is not None and p not in match_futures:
                     match_futures[p] = runner.submit(
-                        _match,
-                        ref_match,
-                        _for_matching(results[p][0], schedules),
-                        poses[reference],
-                        poses[p],
-                        schedules,
+                        _match, heads[reference], heads[p], poses[reference], poses[p], schedules
                     )
 
         for future in as_completed(pending):
-            results[pending[future]] = future.result()
+            done = pending[future]
+            results[done] = future.result()
+            heads[done] = _for_matching(results[done][0], schedules)
             if runner.parallel:  # in this process a match would run now: keep the stages apart
                 submit_ready_matches()
         spectra = [r[0] for r in results]
@@ -578,11 +577,11 @@ def analyze_poses(
         matched = _retry_failed_maps(
             matched,
             others,
-            [_for_matching(s, schedules) for s in spectra],
+            heads,
             poses,
             reference,
             schedules,
-            _has_degenerate_pair(spectra[reference], 5),
+            _has_degenerate_pair(heads[reference], RETRY_D_INIT),
             runner,
         )
     ref_spec = spectra[reference]
