@@ -29,7 +29,7 @@ from .errors import (
     SpectrumWarning,
 )
 from .io import SUPPORTED_EXTENSIONS, load_mesh, save_mesh
-from .joints import Joints, detect_joints
+from .joints import Joints, detect_joints, skeleton_bending
 from .mesh import Component, Mesh, MeshProblem, MeshReport, Topology, mesh_report
 from .render import (
     part_colors,
@@ -104,6 +104,7 @@ __all__ = [
     "shape_dna",
     "shape_dna_distance",
     "shape_dna_distances",
+    "skeleton_bending",
     "smoothed_mean_curvature",
     "spectral_correspondence",
     "spectral_embedding",

@@ -173,6 +173,22 @@ class PoseAnalysis:
         """The articulation signal the classification used."""
         return getattr(self, self.parameters.signal)
 
+    def matched_positions(self) -> list[np.ndarray]:
+        """Where every reference vertex lies in each pose, through the correspondence.
+
+        Returns
+        -------
+        list of (n_ref, 3) float64 ndarray
+            Entry ``p``: ``meshes[p].vertices[correspondence[p]]`` scaled to the reference's
+            size (divided by √(area_p / area_ref)); the reference's own vertices at its index.
+        """
+        ref_area = self.reference.area
+        return _matched_positions(
+            self.meshes,
+            self.correspondence,
+            [np.sqrt(m.area / ref_area) for m in self.meshes],
+        )
+
     def labels_on(self, p: int) -> np.ndarray:
         """Part labels carried to pose ``p`` through the correspondence, (n_p,) int64.
 
@@ -444,6 +460,13 @@ class _Runner:
             self.pool.shutdown(cancel_futures=True)
 
 
+def _matched_positions(
+    meshes: list[Mesh], correspondence: list[np.ndarray], scale: list[float]
+) -> list[np.ndarray]:
+    """Each pose's vertices at the reference's matches, divided by the pose's relative size."""
+    return [m.vertices[c] / s for m, c, s in zip(meshes, correspondence, scale, strict=True)]
+
+
 def _for_matching(spectrum: Spectrum, schedules: tuple) -> Spectrum:
     """The eigenpairs a match reads (the largest schedule's), so that less is sent to a worker."""
     return spectrum.truncated(min(spectrum.k, spectrum.n_zero + max(k for k, _ in schedules) + 1))
@@ -630,7 +653,8 @@ def analyze_poses(
     carried = np.stack([curv[p][correspondence[p]] for p in range(n_poses)])
     cmin, cmax = carried.min(axis=0), carried.max(axis=0)
     ref_mesh = poses[reference]
-    positions = [poses[p].vertices[correspondence[p]] / scale[p] for p in others]
+    positions = _matched_positions(poses, correspondence, scale)
+    del positions[reference]
     with threadpool_limits(1):  # deterministic whatever the BLAS thread count
         residual = rigid_fit_residuals(ref_mesh, positions, size=neighbourhood).max(axis=0)
     sig = residual if signal == "rigidity_residual" else cmax - cmin

@@ -1,31 +1,53 @@
 """Joints on a skeleton (paper Section 6.2).
 
-Joints are the skeleton's branch points and ends, plus — when an articulation signal is given —
-the nodes along each branch where the signal, carried from the surface to the skeleton through
-``Skeleton.node_of_vertex`` (the mean over each node's contour), peaks. The signal is the pose
-analysis' classification signal (``PoseAnalysis.signal``: its ``curvature_range`` by default,
-Section 5, or its ``rigidity_residual`` when the analysis was run with that signal) or any (n,)
-per-vertex articulation score passed as ``articulation=``. Precision / recall on the CraGL rigs
-with either signal: ``tests/realdata/test_skeleton_realdata.py``. The hierarchy is a
-shortest-path tree over the skeleton from a root joint, giving bones between consecutive joints.
+Joints are the skeleton's branch points and ends, plus — when poses or an articulation signal
+are given — the nodes along each branch where an articulation signal peaks. Two signals:
+
+* ``"bending"`` (the default with a PoseAnalysis; spectralpose's): how much the skeleton itself
+  bends at each node from the reference pose to the others (:func:`skeleton_bending`). Each
+  node's contour is followed into every pose through the analysis' correspondence and stands
+  there for the centroid of its matched points; the angle the skeleton makes at the node (between
+  the chords to the nodes a ``window`` away along it on either side) is compared with the
+  reference's. A centroid averages a whole ring of matches, so the signal is immune to the maps'
+  vertex-level noise and to the ring's own symmetries (a square or round bar matched to itself
+  rotated about its axis), which blur the surface signals below.
+* ``"surface"`` (the paper's): a per-vertex signal carried to the skeleton through
+  ``Skeleton.node_of_vertex`` (the mean over each node's contour): the pose analysis'
+  classification signal (``PoseAnalysis.signal``, its curvature range by default) or any (n,)
+  per-vertex articulation score passed as ``articulation=``.
+
+Precision / recall on the CraGL rigs with both signals:
+``tests/realdata/test_skeleton_realdata.py``. The hierarchy is a shortest-path tree over the
+skeleton from a root joint, giving bones between consecutive joints.
 """
 
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
 import networkx as nx
 import numpy as np
+import scipy.sparse as sp
 
 from .skeleton.extract import Skeleton, SkeletonError
 from .skeleton.isocontour import _readonly
 
-__all__ = ["DEFAULT_PEAK_QUANTILE", "DEFAULT_SEPARATION", "Joints", "detect_joints"]
+__all__ = [
+    "DEFAULT_BEND_WINDOW",
+    "DEFAULT_MIN_BEND",
+    "DEFAULT_PEAK_QUANTILE",
+    "DEFAULT_SEPARATION",
+    "Joints",
+    "detect_joints",
+    "skeleton_bending",
+]
 
 JointMethod = Literal["articulation", "skeleton-only"]
+JointSignal = Literal["bending", "surface"]
 
 #: A peak of the articulation signal along a branch becomes a joint when it exceeds this
 #: quantile of the signal over all skeleton nodes. Measured with the CraGL rigs' curvature range
@@ -33,6 +55,20 @@ JointMethod = Literal["articulation", "skeleton-only"]
 #: 0.54 -> 0.64, cylinder 0.83 -> 1.0) at the same recall: the range is noisy on flat and thin
 #: parts (the cube's faces, cheburashka's ears), whose weak peaks the higher bar drops.
 DEFAULT_PEAK_QUANTILE = 0.7
+
+#: Half-length of the stretch of skeleton over which :func:`skeleton_bending` measures the angle
+#: at a node, as a fraction of the skeleton's bounding-box diagonal.
+DEFAULT_BEND_WINDOW = 0.06
+
+#: A peak of the skeleton's bending becomes a joint when the angle there changes by at least
+#: this much (degrees) in some pose. Precision / recall within 5% of the diagonal, CraGL
+#: cylinder | cube (and, for unregistered procedural quadruped / humanoid poses, seeds 0 and 1:
+#: articulation joints next to a true one and the true joints' recall), window 0.06:
+#: 8° 0.71/1.0 | 1.0/1.0 (quadrupeds 9/9 and 14/14, recall 0.75 / 0.92; humanoids 8/9, 5/5,
+#: 0.9 / 0.8); 12° 0.83/1.0 | 1.0/1.0 (8/8, 9/9, 0.75 / 0.92; 5/6, 4/4, 0.7 / 0.7);
+#: 15° 1.0/1.0 | 1.0/1.0 (8/8, 8/8, 0.75 / 0.83; 3/4, 4/4, 0.6 / 0.7). Windows 0.05 and 0.07
+#: gave the cylinder 0.71 at 15°. The surface signal's peaks: cylinder 0.83/1.0, cube 0.6/0.6.
+DEFAULT_MIN_BEND = 15.0
 
 #: Joints closer than this (fraction of the skeleton's bounding-box diagonal, along the
 #: skeleton) to a branch point, an end or a stronger peak are dropped.
@@ -55,6 +91,8 @@ class Joints:
     method : {"articulation", "skeleton-only"}
         ``"skeleton-only"`` when no articulation signal was given: then only branch points and
         ends are joints (elbows and knees cannot be found without the pose analysis).
+    signal : {"bending", "surface", ""}
+        Which articulation signal placed the ``"articulation"`` joints (``""``: none).
     """
 
     positions: np.ndarray
@@ -62,6 +100,7 @@ class Joints:
     kind: np.ndarray
     node: np.ndarray
     method: str
+    signal: str = ""
 
     @property
     def n_joints(self) -> int:
@@ -81,6 +120,7 @@ class Joints:
                 "kind": self.kind.tolist(),
                 "node": self.node.tolist(),
                 "method": self.method,
+                "signal": self.signal,
             }
         )
 
@@ -101,6 +141,7 @@ class Joints:
             kind=self.kind.astype("U16"),
             node=self.node,
             method=np.array(self.method),
+            signal=np.array(self.signal),
         )
         return path
 
@@ -113,6 +154,7 @@ class Joints:
                 _readonly(d["kind"]),
                 _readonly(d["node"]),
                 str(d["method"]),
+                str(d["signal"]) if "signal" in d.files else "",
             )
 
 
@@ -133,11 +175,93 @@ def _node_signal(skel: Skeleton, articulation: object) -> np.ndarray:
     return out
 
 
+def _chain_end(g: nx.Graph, start: int, first: int, length: float) -> int:
+    """The node reached from ``start`` through its neighbour ``first`` after ``length`` along
+    the skeleton, stopping early at a branch point or an end."""
+    prev, cur, run = start, first, g[start][first]["length"]
+    while run < length and g.degree(cur) == 2:
+        nxt = next(k for k in g.neighbors(cur) if k != prev)
+        run += g[cur][nxt]["length"]
+        prev, cur = cur, nxt
+    return cur
+
+
+def skeleton_bending(
+    skel: Skeleton, positions: Sequence[object], *, window: float = DEFAULT_BEND_WINDOW
+) -> np.ndarray:
+    """How much the skeleton bends at each node between the reference pose and the others.
+
+    Parameters
+    ----------
+    skel : Skeleton
+        Skeleton of the reference pose.
+    positions : sequence of (n, 3) array_like
+        The skeleton mesh's vertices in the reference pose first, then where they lie in each
+        other pose (:meth:`~spectralpose.analysis.PoseAnalysis.matched_positions`, the reference
+        pose first).
+    window : float
+        The chords at a node run to the nodes this far (a fraction of the skeleton's
+        bounding-box diagonal) along the skeleton on either side, or to the nearer branch point
+        or end.
+
+    Returns
+    -------
+    (j,) float64 ndarray
+        For each degree-2 node, the largest change over the poses of the angle (radians)
+        between its two chords, the nodes standing for the centroid of their contour's vertices
+        in each pose (``Skeleton.node_of_vertex``); NaN at branch points, ends and nodes whose
+        chords involve a node without vertices.
+    """
+    if not isinstance(skel, Skeleton):
+        raise TypeError(f"skel: expected a Skeleton (got {type(skel).__name__})")
+    n = skel.node_of_vertex.shape[0]
+    arrays = [np.asarray(x, dtype=np.float64) for x in positions]
+    if len(arrays) < 2:
+        raise ValueError("positions: pass the reference pose's vertices and at least one pose")
+    for p, x in enumerate(arrays):
+        if x.shape != (n, 3) or not np.all(np.isfinite(x)):
+            raise ValueError(
+                f"positions[{p}]: expected finite ({n}, 3) vertex positions of the skeleton's "
+                f"mesh (got shape {x.shape})"
+            )
+    if not 0 < window <= 1:
+        raise ValueError(f"window: expected a fraction of the diagonal in (0, 1] (got {window!r})")
+    g = skel.graph
+    diag = float(np.linalg.norm(np.ptp(skel.nodes, axis=0))) or 1.0
+    lab = skel.node_of_vertex
+    ok = lab >= 0
+    count = np.bincount(lab[ok], minlength=skel.n_nodes)
+    average = sp.csr_matrix(
+        (1.0 / count[lab[ok]], (lab[ok], np.flatnonzero(ok))), shape=(skel.n_nodes, n)
+    )
+    out = np.full(skel.n_nodes, np.nan)
+    triples = []
+    for i in g.nodes:
+        if g.degree(i) != 2 or count[i] == 0:
+            continue
+        a, b = (_chain_end(g, i, j, window * diag) for j in g.neighbors(i))
+        if count[a] and count[b]:
+            triples.append((a, i, b))
+    if not triples:
+        return out
+    t = np.array(triples)
+    centroids = np.stack([average @ x for x in arrays])  # (P, j, 3)
+    u = centroids[:, t[:, 1]] - centroids[:, t[:, 0]]
+    v = centroids[:, t[:, 2]] - centroids[:, t[:, 1]]
+    # atan2(|u × v|, u · v): accurate near 0 and π, where arccos of the cosine is not
+    angle = np.arctan2(np.linalg.norm(np.cross(u, v), axis=2), np.sum(u * v, axis=2))
+    out[t[:, 1]] = np.max(np.abs(angle[1:] - angle[0]), axis=0)
+    return out
+
+
 def detect_joints(
     skel: Skeleton,
     analysis: object | None = None,
     *,
     articulation: object | None = None,
+    signal: JointSignal | None = None,
+    window: float = DEFAULT_BEND_WINDOW,
+    min_bend: float = DEFAULT_MIN_BEND,
     peak_quantile: float = DEFAULT_PEAK_QUANTILE,
     separation: float = DEFAULT_SEPARATION,
 ) -> Joints:
@@ -147,10 +271,19 @@ def detect_joints(
     ----------
     skel : Skeleton
     analysis : PoseAnalysis, optional
-        Pose analysis of the same model (its reference mesh is the skeleton's mesh); its
-        ``signal`` (n,) — the signal its classification used — is the articulation signal.
+        Pose analysis of the same model, the skeleton built on its reference pose.
     articulation : (n,) float64 array_like, optional
-        An articulation signal per mesh vertex instead of ``analysis`` (larger = bends more).
+        A per-vertex articulation signal instead of ``analysis`` (larger = bends more).
+    signal : {"bending", "surface"}, optional
+        ``"bending"`` (the default with ``analysis``): peaks of :func:`skeleton_bending` over
+        the analysis' poses that reach ``min_bend`` degrees. ``"surface"`` (the paper's; the
+        only choice with ``articulation``): peaks of the per-vertex signal — ``articulation`` or
+        the analysis' ``signal`` — averaged over each node's contour, above its
+        ``peak_quantile`` over the nodes.
+    window : float, default DEFAULT_BEND_WINDOW
+        See :func:`skeleton_bending`.
+    min_bend : float, default DEFAULT_MIN_BEND
+        Degrees.
     peak_quantile : float, default DEFAULT_PEAK_QUANTILE
     separation : float, default DEFAULT_SEPARATION
 
@@ -158,21 +291,54 @@ def detect_joints(
     -------
     Joints
         ``method == "skeleton-only"`` when neither ``analysis`` nor ``articulation`` is given.
-        Joint 0 is the root: the joint that minimizes the largest skeleton distance to the
-        other joints (the centre of the figure), or, with a signal, the most rigid such centre.
+        Joint 0 is the root: among the branch points (else all joints) the one whose largest
+        skeleton distance to the other joints is smallest — the centre of the figure.
     """
     if not isinstance(skel, Skeleton):
         raise TypeError(f"skel: expected a Skeleton (got {type(skel).__name__})")
     if analysis is not None and articulation is not None:
         raise ValueError("analysis: pass either analysis or articulation, not both")
+    if signal not in (None, "bending", "surface"):
+        raise ValueError(f"signal: expected 'bending' or 'surface' (got {signal!r})")
+    if not 0 <= peak_quantile <= 1:
+        raise ValueError(f"peak_quantile: expected a value in [0, 1] (got {peak_quantile!r})")
+    if not np.isfinite(min_bend) or min_bend < 0:
+        raise ValueError(f"min_bend: expected an angle >= 0 in degrees (got {min_bend!r})")
+    node_signal: np.ndarray | None = None
+    thresh = np.inf
     if analysis is not None:
-        if not hasattr(analysis, "signal"):
+        if not hasattr(analysis, "signal") or not hasattr(analysis, "matched_positions"):
             raise ValueError(
                 f"analysis: expected a PoseAnalysis with a signal (got {type(analysis).__name__})"
             )
-        articulation = analysis.signal
-    if not 0 <= peak_quantile <= 1:
-        raise ValueError(f"peak_quantile: expected a value in [0, 1] (got {peak_quantile!r})")
+        n_ref = analysis.reference.n_vertices  # type: ignore[attr-defined]
+        if n_ref != skel.node_of_vertex.shape[0]:
+            raise ValueError(
+                f"analysis: its reference pose has {n_ref} vertices, the skeleton's mesh "
+                f"{skel.node_of_vertex.shape[0]}; build the skeleton on analysis.reference"
+            )
+        signal = signal or "bending"
+        if signal == "bending":
+            node_signal = skeleton_bending(
+                skel,
+                analysis.matched_positions(),
+                window=window,  # type: ignore[attr-defined]
+            )
+            thresh = np.radians(min_bend)
+        else:
+            articulation = analysis.signal
+    elif articulation is not None:
+        if signal == "bending":
+            raise ValueError(
+                "signal: 'bending' needs the poses: pass analysis= instead of articulation="
+            )
+        signal = "surface"
+    elif signal is not None:
+        raise ValueError("signal: pass analysis= (or articulation=) to use an articulation signal")
+    if articulation is not None:
+        node_signal = _node_signal(skel, articulation)
+        finite = node_signal[np.isfinite(node_signal)]
+        thresh = float(np.quantile(finite, peak_quantile)) if finite.size else np.inf
     g = skel.graph
     if g.number_of_nodes() == 0:
         raise SkeletonError("skel: the skeleton has no node")
@@ -183,11 +349,9 @@ def detect_joints(
     diag = float(np.linalg.norm(np.ptp(skel.nodes, axis=0))) or 1.0
     min_gap = separation * diag
     method: JointMethod = "skeleton-only"
-    if articulation is not None:
+    if node_signal is not None:
         method = "articulation"
-        sig = _node_signal(skel, articulation)
-        finite = sig[np.isfinite(sig)]
-        thresh = float(np.quantile(finite, peak_quantile)) if finite.size else np.inf
+        sig = node_signal
         dist_key = nx.multi_source_dijkstra_path_length(g, set(key), weight="length")
         # candidate peaks: local maxima over neighbours, strongest first
         cands = [
@@ -233,4 +397,5 @@ def detect_joints(
         kind=_readonly(np.array([kinds[j] for j in order], dtype="U16")),
         node=_readonly(np.array(order, dtype=np.int64)),
         method=method,
+        signal=signal or "",
     )

@@ -14,17 +14,19 @@ are the values reached (rounded), not the issue's targets where those are missed
   its clavicles run from the chest to shoulders at the top of the arm roots and its hip bones
   down to the heels (rig joints 5, 7, 9 and 11 lie 0.059-0.081 from every point of the
   skeleton), and its spine lies 0.03 of the diagonal behind the mesh's mid-plane.
-* Joint precision/recall >= 0.7 with a PoseAnalysis: reached on the cylinder (0.83 / 1.0),
-  not on the cube (0.6 / 0.6): its curvature range through the analysis' maps is one plateau
-  over the whole articulated middle of the bar, so the peaks find one of its three inner joints
-  (through the true correspondence the same detector finds all five).
-  Cheburashka (0.57 / 0.58): joints on the skeleton can match at most 8 of its 12 rig joints
-  (the four above are off it), so recall 0.7 is out of reach; its false joints are the ear tips
-  and two peaks on the ears. The ears are no rigid part of the head in these poses: the rig skins
-  them half to the head, half to the clavicle bones, so they bend in the head and arm poses
-  (an ear's rigid-fit residual through the true correspondence: up to 0.037 of the diagonal),
-  and a rule merging leaf branches that are rigid with their parent merges the feet instead
-  (measured: recall 0.33).
+* Joint precision/recall >= 0.7 with a PoseAnalysis: reached on the cylinder and the cube
+  (1.0 / 1.0 each, and over 8 shuffled vertex orders of the poses) with the skeleton's bending,
+  the default signal; the surface signal (the curvature range carried to the skeleton, the
+  paper's) gives cylinder 0.83 / 1.0 and cube 0.6 / 0.6 (0.5-0.75 / 0.4-0.6 over the orders):
+  the maps of a square bar are partly turned about its axis, which blurs the range into one
+  plateau over the whole articulated middle, while the ring centroids the bending follows do
+  not see such turns. Cheburashka (0.53 / 0.58, surface 0.57 / 0.58): joints on the skeleton
+  can match at most 8 of its 12 rig joints (the four above are off it), so recall 0.7 is out
+  of reach; its false joints are the ear tips and peaks on the ears. The ears are no rigid part
+  of the head in these poses: the rig skins them half to the head, half to the clavicle bones,
+  so they bend in the head and arm poses (an ear's rigid-fit residual through the true
+  correspondence: up to 0.037 of the diagonal), and a rule merging leaf branches that are
+  rigid with their parent merges the feet instead (measured: recall 0.33).
 """
 
 from __future__ import annotations
@@ -64,15 +66,15 @@ LEAVES = {"cylinder": 2, "cube": 2, "cheburashka": 6, "arm": 2, "hand": 6}
 MAX_CD_J2J_WITHOUT_EARS = 0.045
 #: An end farther than this (fraction of the diagonal) from every rig joint is an ear tip.
 EAR_DISTANCE = 0.3
-#: Joint precision / recall with the PoseAnalysis (its signal: the heat-smoothed curvature
-#: range), reached, rounded down: cylinder 0.83 / 1.0 (one extra joint; 1.0 / 1.0 with the
-#: scalar-smoothed range), cube 0.6 / 0.6 (0.75 / 0.6 before the symmetric reference's wide
-#: search: its range now separates the articulated middle better, AUC 0.81 instead of 0.69, but
-#: that middle is one plateau from -1.25 to 1.25 along the bar, on which the peaks miss two of
-#: its three inner joints by more than 5%), cheburashka 0.57 / 0.58 (0.54-0.64 / 0.5 before;
-#: the finer spine of ``test_cheburashka_leaves`` lowers the 70% quantile of the node signal,
-#: which lets peaks on the ears through).
-MIN_PR = {"cylinder": (0.8, 1.0), "cube": (0.6, 0.6), "cheburashka": (0.55, 0.55)}
+#: Joint precision / recall with the PoseAnalysis, reached, rounded down. The default signal,
+#: the skeleton's bending: cylinder 1.0 / 1.0, cube 1.0 / 1.0, cheburashka 0.53 / 0.58 (recall
+#: capped at 8 / 12, see above).
+MIN_PR = {"cylinder": (1.0, 1.0), "cube": (1.0, 1.0), "cheburashka": (0.5, 0.55)}
+#: The surface signal (the analysis' heat-smoothed curvature range), reached, rounded down:
+#: cylinder 0.83 / 1.0, cube 0.6 / 0.6 (its range through the maps is one plateau over the
+#: articulated middle, on which the peaks miss two of its three inner joints by more than 5%),
+#: cheburashka 0.57 / 0.58.
+MIN_PR_SURFACE = {"cylinder": (0.8, 1.0), "cube": (0.6, 0.6), "cheburashka": (0.55, 0.55)}
 #: Largest share of cheburashka's vertices on one skeleton node (reached 0.075; 0.354 when the
 #: centre field's source spur, head and upper torso, fell into one node).
 MAX_NODE_SHARE = 0.1
@@ -156,11 +158,10 @@ def test_cheburashka_leaves() -> None:
 
 @pytest.mark.parametrize("name", ["cylinder", "cube", "cheburashka"])
 def test_joints_with_pose_analysis(name) -> None:
-    """Joints placed by the articulation signal of a PoseAnalysis of the rig's skinned poses.
-
-    Signal: ``analysis.signal``, the curvature range (cylinder 0.83 / 1.0, cube 0.6 / 0.6,
-    cheburashka 0.57 / 0.58). ``analysis.rigidity_residual`` (passed as ``articulation=``) is
-    printed for comparison: cylinder 1.0 / 1.0, cube 0.8 / 0.6, cheburashka 0.62 / 0.58."""
+    """Joints placed by a PoseAnalysis of the rig's skinned poses: the skeleton's bending (the
+    default; cylinder 1.0 / 1.0, cube 1.0 / 1.0, cheburashka 0.53 / 0.58) and the surface
+    signal, the curvature range (0.83 / 1.0, 0.6 / 0.6, 0.57 / 0.58). ``rigidity_residual``
+    (passed as ``articulation=``) is printed for comparison: 1.0 / 1.0, 0.8 / 0.6, 0.62 / 0.58."""
     from spectralpose.analysis import analyze_poses
 
     mesh, true_joints, true_bones = _load(name)
@@ -180,14 +181,17 @@ def test_joints_with_pose_analysis(name) -> None:
 
     base = scores(detect_joints(skel))
     joints = detect_joints(skel, analysis)
-    assert joints.method == "articulation"
+    assert joints.method == "articulation" and joints.signal == "bending"
     assert np.all(joints.parent[1:] >= 0) and joints.parent[0] == -1
     s = scores(joints)
+    surface = scores(detect_joints(skel, analysis, signal="surface"))
     rigid = scores(detect_joints(skel, articulation=analysis.rigidity_residual))
     print(
-        f"{name} with analysis: {s}\n{name} rigidity residual: {rigid}\n"
-        f"{name} skeleton-only: {base}"
+        f"{name} with analysis (bending): {s}\n{name} surface signal: {surface}\n"
+        f"{name} rigidity residual: {rigid}\n{name} skeleton-only: {base}"
     )
-    assert s.recall >= base.recall
+    assert s.recall >= base.recall and surface.recall >= base.recall
     p_min, r_min = MIN_PR[name]
     assert s.precision >= p_min and s.recall >= r_min
+    p_min, r_min = MIN_PR_SURFACE[name]
+    assert surface.precision >= p_min and surface.recall >= r_min

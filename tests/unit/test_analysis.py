@@ -266,20 +266,22 @@ def test_rigid_fit_residuals_closed_form_matches_explicit_kabsch():
 
 
 def test_joints_from_the_analysis_of_procedural_poses(figures, analysis):
-    """The whole chain on unregistered procedural poses: the analysis' signal carried to the
-    reference's skeleton puts every articulation joint next to a true bending joint (within two
-    joint radii). Measured on these 3 quadruped poses: 7 articulation joints, all next to a true
-    one; 8 of the 12 true joints found (the humanoid: 4 joints, 7 of 10)."""
+    """The whole chain on unregistered procedural poses: every articulation joint lies next to a
+    true bending joint (within two joint radii), with either signal. Measured on these 3
+    quadruped poses: the skeleton's bending (the default) 8 articulation joints, all next to a
+    true one, 9 of the 12 true joints found; the surface signal (the curvature range carried to
+    the skeleton) 7, all next to a true one, 8 of 12."""
     from spectralpose import detect_joints, extract_skeleton
 
     fig = figures[0]
     skel = extract_skeleton(analysis.reference)
-    joints = detect_joints(skel, analysis)
-    assert joints.method == "articulation"
     bending = fig.joint_parent >= 0
-    d = np.linalg.norm(joints.positions[:, None] - fig.joint_positions[bending][None], axis=2)
-    d /= fig.joint_radii[bending][None]
-    art = joints.kind == "articulation"
-    assert art.sum() >= 5
-    assert np.all(d[art].min(axis=1) < 2.0)
-    assert np.mean(d.min(axis=0) < 2.0) >= 0.6
+    for signal, n_art, recall in (("bending", 7, 0.7), ("surface", 5, 0.6)):
+        joints = detect_joints(skel, analysis, signal=None if signal == "bending" else signal)
+        assert joints.method == "articulation" and joints.signal == signal
+        d = np.linalg.norm(joints.positions[:, None] - fig.joint_positions[bending][None], axis=2)
+        d /= fig.joint_radii[bending][None]
+        art = joints.kind == "articulation"
+        assert art.sum() >= n_art, signal
+        assert np.all(d[art].min(axis=1) < 2.0), signal
+        assert np.mean(d.min(axis=0) < 2.0) >= recall, signal

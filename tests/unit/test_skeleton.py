@@ -21,6 +21,7 @@ from spectralpose import (
     laplace_spectrum,
     reeb_graph,
     samples,
+    skeleton_bending,
 )
 from spectralpose.skeleton import iso_contour_levels, shrink
 from spectralpose.skeleton.isocontour import halfedges_of
@@ -250,6 +251,77 @@ def test_articulation_peaks_find_the_true_joints(kind, pose) -> None:
     assert recall >= 0.8  # measured 0.85-1.0
 
 
+def _bent_bar(angle: float, z0: float = 0.4):
+    """A long capsule (along z) and its vertices with everything above ``z0`` turned by
+    ``angle`` about the x axis through (0, 0, z0): a hinge at z0, rigid on both sides."""
+    bar = samples.capsule(24, 6, 40, radius=0.25, length=4.0)
+    v = bar.vertices
+    c, s = np.cos(angle), np.sin(angle)
+    rot = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+    above = v[:, 2] > z0
+    bent = v.copy()
+    bent[above] = (v[above] - [0.0, 0.0, z0]) @ rot.T + [0.0, 0.0, z0]
+    return bar, bent
+
+
+def test_skeleton_bending_peaks_at_a_hinge_with_its_angle() -> None:
+    """A hinge of 40° at z = 0.4: the bending peaks at the node next to it and reads the hinge's
+    angle there; far from it (rigid on both sides) it reads ~0."""
+    bar, bent = _bent_bar(np.radians(40.0))
+    skel = extract_skeleton(bar)
+    sig = skeleton_bending(skel, [bar.vertices, bent])
+    assert sig.shape == (skel.n_nodes,)
+    assert np.all(np.isnan(sig[skel.ends])) and np.isfinite(sig).sum() >= skel.n_nodes - 2
+    peak = int(np.nanargmax(sig))
+    diag = float(np.linalg.norm(np.ptp(skel.nodes, axis=0)))
+    assert abs(skel.nodes[peak, 2] - 0.4) < 0.06 * diag
+    assert np.degrees(sig[peak]) == pytest.approx(40.0, abs=6.0)
+    far = np.abs(skel.nodes[:, 2] - 0.4) > 2.5 * 0.06 * diag  # beyond both chords' reach
+    assert np.nanmax(sig[far]) < np.radians(1.0)
+
+
+def test_skeleton_bending_is_rigid_invariant_and_zero_without_motion() -> None:
+    from scipy.spatial.transform import Rotation
+
+    bar, bent = _bent_bar(np.radians(25.0))
+    skel = extract_skeleton(bar)
+    sig = skeleton_bending(skel, [bar.vertices, bent])
+    rot = Rotation.random(random_state=5).as_matrix()
+    moved = bent @ rot.T + [3.0, -1.0, 2.0]
+    np.testing.assert_allclose(
+        skeleton_bending(skel, [bar.vertices, moved]), sig, atol=1e-9, equal_nan=True
+    )
+    still = skeleton_bending(skel, [bar.vertices, bar.vertices.copy(), 2.0 * bar.vertices])
+    assert np.nanmax(still) < 1e-6  # a copy and a scaled copy do not bend
+    # the largest change over the poses: adding a still pose changes nothing
+    both = skeleton_bending(skel, [bar.vertices, bar.vertices, bent])
+    np.testing.assert_allclose(both, sig, atol=1e-12, equal_nan=True)
+
+
+def test_bending_joints_at_the_hinge() -> None:
+    """``detect_joints`` with the bending signal (through a stand-in analysis that gives the
+    exact positions): one articulation joint, at the hinge; below ``min_bend`` none."""
+
+    bar, bent = _bent_bar(np.radians(40.0))
+    skel = extract_skeleton(bar)
+
+    class Exact:  # the two attributes detect_joints reads of a PoseAnalysis, exact here
+        reference = bar
+        signal = np.zeros(bar.n_vertices)
+
+        def matched_positions(self):
+            return [bar.vertices, bent]
+
+    j = detect_joints(skel, Exact())
+    assert j.method == "articulation" and j.signal == "bending"
+    art = j.positions[j.kind == "articulation"]
+    assert art.shape == (1, 3)
+    assert abs(art[0, 2] - 0.4) < 0.15 and np.hypot(art[0, 0], art[0, 1]) < 0.05
+    assert not np.any(detect_joints(skel, Exact(), min_bend=50.0).kind == "articulation")
+    surface = detect_joints(skel, Exact(), signal="surface")
+    assert surface.signal == "surface"
+
+
 # --- errors -----------------------------------------------------------------------------------
 
 
@@ -281,6 +353,30 @@ def test_bad_arguments_raise() -> None:
         detect_joints(skel, object())
     with pytest.raises(ValueError, match="analysis: pass either"):
         detect_joints(skel, object(), articulation=np.zeros(n))
+    with pytest.raises(ValueError, match="signal: 'bending' needs the poses"):
+        detect_joints(skel, articulation=np.zeros(n), signal="bending")
+    with pytest.raises(ValueError, match="signal: pass analysis="):
+        detect_joints(skel, signal="surface")
+    with pytest.raises(ValueError, match="signal: expected 'bending' or 'surface'"):
+        detect_joints(skel, signal="curvature")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="min_bend: expected an angle"):
+        detect_joints(skel, articulation=np.zeros(n), min_bend=-1.0)
+
+    class Other:  # a PoseAnalysis of another mesh
+        reference = samples.icosphere(2)
+        signal = np.zeros(reference.n_vertices)
+
+        def matched_positions(self):
+            return [self.reference.vertices] * 2
+
+    with pytest.raises(ValueError, match=r"build the skeleton on analysis\.reference"):
+        detect_joints(skel, Other())
+    with pytest.raises(ValueError, match=r"positions\[1\]: expected finite \(42, 3\)"):
+        skeleton_bending(skel, [sphere.vertices, sphere.vertices[:-1]])
+    with pytest.raises(ValueError, match="positions: pass the reference"):
+        skeleton_bending(skel, [sphere.vertices])
+    with pytest.raises(ValueError, match="window: expected a fraction"):
+        skeleton_bending(skel, [sphere.vertices] * 2, window=0.0)
 
 
 def test_kernels_refuse_a_bowtie_vertex() -> None:
@@ -322,6 +418,10 @@ def test_save_load_and_exports(tmp_path) -> None:
     jb = Joints.load(j.save(tmp_path / "joints"))
     np.testing.assert_array_equal(jb.parent, j.parent)
     assert jb.method == j.method and json.loads(j.to_json())["method"] == "skeleton-only"
+    assert jb.signal == j.signal == "" and json.loads(j.to_json())["signal"] == ""
+    with np.load(tmp_path / "joints.npz") as d:  # a file written before ``signal`` existed
+        np.savez(tmp_path / "old.npz", **{k: d[k] for k in d.files if k != "signal"})
+    assert Joints.load(tmp_path / "old.npz").signal == ""
     assert (tmp_path / "j.obj").exists() is False
     j.to_obj(tmp_path / "j.obj")
     png = draw_skeleton(fig.mesh, skel, tmp_path / "skel.png", joints=j)
