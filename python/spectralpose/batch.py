@@ -14,7 +14,7 @@ Result folder (``spectralpose analyze -o OUT`` and ``OUT/items/<id>/`` of a batc
     analysis.npz            PoseAnalysis.save (models only)
     spectra/<pose>.npz      Spectrum.save of every pose (k = parameters.k)
     skeleton.npz .json .obj Skeleton.save / to_json / to_obj polyline, on the reference pose
-    joints.npz .json .obj   Joints of the skeleton (articulation peaks for models)
+    joints.npz .json .obj   Joints of the skeleton (bending peaks for models)
     meshes/pose<p>_range.ply, pose<p>_parts.ply
                             every pose coloured by the curvature range (the rigidity map, carried
                             through the correspondence) and by rigid part (models only)
@@ -654,8 +654,8 @@ def analyze_files(
     """Run the whole pipeline on the poses of one model (or on one file) and write ``out``.
 
     Two or more files: spectra and Shape-DNA of every pose, :func:`analyze_poses` (rigidity
-    map, parts), the skeleton of the reference pose and its joints (articulation peaks of the
-    curvature range). One file: its spectrum, Shape-DNA and skeleton (joints from the skeleton
+    map, parts), the skeleton of the reference pose and its joints (peaks of the skeleton's bending
+    across the poses, :func:`~spectralpose.joints.skeleton_bending`). One file: its spectrum, Shape-DNA and skeleton (joints from the skeleton
     alone). Pictures, coloured PLYs and ``index.html`` follow unless ``parameters.figures`` is
     False. ``result.json`` is written last.
 

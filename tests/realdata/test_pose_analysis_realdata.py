@@ -184,25 +184,44 @@ def test_cragl_articulated_auc(name):
 
 
 def test_cube_auc_over_vertex_orders():
-    """How much the cube's figure hangs on the vertex order: the poses' vertices are shuffled,
+    """How much the cube's figures hang on the vertex order: the poses' vertices are shuffled,
     which changes the correspondence's random vertex samples (the sign search's 1000 decide
     between nearly tied patterns). Measured over 10 orders: curvature-range AUC 0.806 in 7,
-    0.747-0.760 in 3."""
+    0.747-0.760 in 3. The joints from the skeleton's bending do not move: precision / recall
+    1.0 / 1.0 in each of 8 orders (the surface signal's: 0.5-0.75 / 0.4-0.6)."""
+    from spectralpose import detect_joints, extract_skeleton
+
+    from ._skeleton_metrics import read_tgf, score
+
     root = require_data("cragl_skinning/cube")
     folder = root / "cragl_skinning" / "cube"
     meshes = [load(folder / "cube.obj")] + [load(p) for p in sorted(folder.glob("poses/*.obj"))]
     label = _dmat(folder / "cube.DMAT").max(axis=1) < 0.9
-    got = []
+    true_joints, true_bones = read_tgf(folder / "cube.tgf")
+    skel = extract_skeleton(meshes[0])
+    got, pr = [], []
     for seed in (1, 2, 3, 4):
         rng = np.random.default_rng(seed)
         shuffled = [meshes[0]]
         for m in meshes[1:]:
             perm = rng.permutation(m.n_vertices)
             shuffled.append(Mesh.from_arrays(m.vertices[perm], np.argsort(perm)[m.faces]))
-        got.append(auc(analyze_poses(shuffled, jobs=2).curvature_range, label))
-    print(f"\ncube AUC over shuffled vertex orders: {np.round(got, 3)}")
+        analysis = analyze_poses(shuffled, jobs=2)
+        got.append(auc(analysis.curvature_range, label))
+        s = score(
+            skel.nodes,
+            skel.edges,
+            detect_joints(skel, analysis).positions,
+            len(skel.ends),
+            true_joints,
+            true_bones,
+            meshes[0].bbox_diagonal,
+        )
+        pr.append((s.precision, s.recall))
+    print(f"\ncube AUC over shuffled vertex orders: {np.round(got, 3)}; joints P/R: {pr}")
     assert min(got) >= 0.72
     assert np.median(got) >= 0.75
+    assert min(min(x) for x in pr) >= 1.0
 
 
 def test_tosca_horse_correspondence():
