@@ -654,10 +654,11 @@ def analyze_files(
     """Run the whole pipeline on the poses of one model (or on one file) and write ``out``.
 
     Two or more files: spectra and Shape-DNA of every pose, :func:`analyze_poses` (rigidity
-    map, parts), the skeleton of the reference pose and its joints (peaks of the skeleton's bending
-    across the poses, :func:`~spectralpose.joints.skeleton_bending`). One file: its spectrum, Shape-DNA and skeleton (joints from the skeleton
-    alone). Pictures, coloured PLYs and ``index.html`` follow unless ``parameters.figures`` is
-    False. ``result.json`` is written last.
+    map, parts), the skeleton of the reference pose and its joints (peaks of the skeleton's
+    bending across the poses, :func:`~spectralpose.joints.skeleton_bending`). One file: its
+    spectrum, Shape-DNA and skeleton (joints from the skeleton alone). Pictures, coloured PLYs
+    and ``index.html`` follow unless ``parameters.figures`` is False. ``result.json`` is
+    written last.
 
     Parameters
     ----------
@@ -687,8 +688,8 @@ def analyze_files(
         ``reference``, ``n_vertices``, and for models ``signal``, ``threshold``, ``n_parts``,
         ``articulated_fraction``, ``shape_dna_distance`` (relative, per pose), ``segmentation``
         (or null); for both ``skeleton`` (``n_nodes``, ``n_ends``, ``n_branches``,
-        ``n_cycles``) and ``joints`` (``n_joints``, ``method``) or null when no skeleton could
-        be built (the reason is in ``warnings``).
+        ``n_cycles``) and ``joints`` (``n_joints``, ``method``, ``signal``) or null when no
+        skeleton could be built (the reason is in ``warnings``).
 
     Raises
     ------
@@ -883,6 +884,7 @@ def analyze_files(
             summary["joints"] = {
                 "n_joints": joints.n_joints,
                 "method": joints.method,
+                "signal": joints.signal,
                 "kinds": {
                     str(k): int(c)
                     for k, c in zip(*np.unique(joints.kind, return_counts=True), strict=True)

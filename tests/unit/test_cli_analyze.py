@@ -144,6 +144,7 @@ def test_analyze_result_schema(analyzed):
     assert s["shape_dna_distance"][0] == 0.0
     assert s["skeleton"]["n_ends"] >= 5  # four legs and the head (tail may merge)
     assert s["joints"]["method"] == "articulation"
+    assert s["joints"]["signal"] == "bending"
     dna = doc["shape_dna"]
     lam = np.asarray(dna["lambda1"])
     assert lam.shape == (3, doc["parameters"]["n_dna"])
