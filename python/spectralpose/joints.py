@@ -254,6 +254,39 @@ def skeleton_bending(
     return out
 
 
+def _core_nodes(skel: Skeleton, analysis: object | None) -> set[int]:
+    """Skeleton nodes most of whose vertices lie in the analysis' largest rigid part (part 0);
+    empty without an analysis or parts."""
+    parts = getattr(analysis, "parts", None)
+    if parts is None or not np.any(np.asarray(parts) == 0):
+        return set()
+    lab = skel.node_of_vertex
+    ok = lab >= 0
+    inside = np.bincount(lab[ok], weights=np.asarray(parts)[ok] == 0, minlength=skel.n_nodes)
+    count = np.bincount(lab[ok], minlength=skel.n_nodes)
+    return set(np.flatnonzero(inside > 0.5 * np.maximum(count, 1)).tolist())
+
+
+def _root(
+    g: nx.Graph, joints: list[int], kinds: dict[int, str], core: set[int], reach: float
+) -> int:
+    """The root joint: among the joints within ``reach`` (along the skeleton) of the largest
+    rigid part's nodes ``core`` (all joints when there are none), branch points first, then the
+    most central (smallest largest skeleton distance to the other joints), then the lowest
+    node. (Nearest to the core alone would pick a peripheral branch inside an oversized part
+    over the centre next to it.)"""
+    pool = joints
+    if core:
+        to_core = nx.multi_source_dijkstra_path_length(g, core, weight="length")
+        near = [i for i in joints if to_core.get(i, np.inf) <= reach]
+        pool = near or [min(joints, key=lambda i: (to_core.get(i, np.inf), i))]
+    key = {}
+    for i in pool:
+        d = nx.single_source_dijkstra_path_length(g, i, weight="length")
+        key[i] = (kinds[i] != "branch", max(d.get(j, np.inf) for j in joints), i)
+    return min(pool, key=key.__getitem__)
+
+
 def detect_joints(
     skel: Skeleton,
     analysis: object | None = None,
@@ -291,8 +324,11 @@ def detect_joints(
     -------
     Joints
         ``method == "skeleton-only"`` when neither ``analysis`` nor ``articulation`` is given.
-        Joint 0 is the root: among the branch points (else all joints) the one whose largest
-        skeleton distance to the other joints is smallest — the centre of the figure.
+        Joint 0 is the root: with ``analysis``, a joint within ``separation`` (along the
+        skeleton) of the largest rigid part (``analysis.parts == 0``: the nodes most of whose
+        vertices lie in it), or else the nearest one; among those, and without an analysis
+        among all, branch points before other joints, and then the one whose largest skeleton
+        distance to the other joints is smallest (the centre of the figure).
     """
     if not isinstance(skel, Skeleton):
         raise TypeError(f"skel: expected a Skeleton (got {type(skel).__name__})")
@@ -372,13 +408,7 @@ def detect_joints(
             chosen.append(i)
             kinds[i] = "articulation"
     joints = sorted(kinds)
-    # root: the graph centre among the branch joints (else all joints)
-    pool = [i for i in joints if kinds[i] == "branch"] or joints
-    ecc = {}
-    for i in pool:
-        d = nx.single_source_dijkstra_path_length(g, i, weight="length")
-        ecc[i] = max(d.get(j, np.inf) for j in joints)
-    root = min(pool, key=lambda i: (ecc[i], i))
+    root = _root(g, joints, kinds, _core_nodes(skel, analysis), min_gap)
     order = [root] + [i for i in joints if i != root]
     index = {j: k for k, j in enumerate(order)}
     parent = np.full(len(order), -1, dtype=np.int64)

@@ -285,3 +285,6 @@ def test_joints_from_the_analysis_of_procedural_poses(figures, analysis):
         assert art.sum() >= n_art, signal
         assert np.all(d[art].min(axis=1) < 2.0), signal
         assert np.mean(d.min(axis=0) < 2.0) >= recall, signal
+        # rooted in the largest rigid part, here the trunk: its 50 nearest vertices are spine's
+        near = np.argsort(np.linalg.norm(fig.mesh.vertices - joints.positions[0], axis=1))[:50]
+        assert np.bincount(fig.bone_of_vertex[near]).argmax() == 0, signal

@@ -320,6 +320,16 @@ def test_bending_joints_at_the_hinge() -> None:
     assert not np.any(detect_joints(skel, Exact(), min_bend=50.0).kind == "articulation")
     surface = detect_joints(skel, Exact(), signal="surface")
     assert surface.signal == "surface"
+    # the root is the joint in the largest rigid part (part 0: the upper bar), bones follow
+    z = bar.vertices[:, 2]
+    Exact.parts = np.where(z > 1.0, 0, np.where(z < -0.2, 1, -1))
+    j = detect_joints(skel, Exact())
+    assert j.kind[0] == "end" and j.positions[0, 2] == skel.nodes[:, 2].max()
+    hinge = int(np.flatnonzero(j.kind == "articulation")[0])
+    assert j.parent[hinge] == 0
+    assert j.parent[np.argmin(j.positions[:, 2])] == hinge
+    Exact.parts = np.where(z < -0.2, 0, np.where(z > 1.0, 1, -1))  # now the lower bar
+    assert detect_joints(skel, Exact()).positions[0, 2] == skel.nodes[:, 2].min()
 
 
 # --- errors -----------------------------------------------------------------------------------
