@@ -177,9 +177,10 @@ def _node_signal(skel: Skeleton, articulation: object) -> np.ndarray:
 
 def _chain_end(g: nx.Graph, start: int, first: int, length: float) -> int:
     """The node reached from ``start`` through its neighbour ``first`` after ``length`` along
-    the skeleton, stopping early at a branch point or an end."""
+    the skeleton, stopping early at a branch point or an end (or back at ``start`` on a loop
+    shorter than that)."""
     prev, cur, run = start, first, g[start][first]["length"]
-    while run < length and g.degree(cur) == 2:
+    while run < length and g.degree(cur) == 2 and cur != start:
         nxt = next(k for k in g.neighbors(cur) if k != prev)
         run += g[cur][nxt]["length"]
         prev, cur = cur, nxt

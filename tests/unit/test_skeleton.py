@@ -296,6 +296,13 @@ def test_skeleton_bending_is_rigid_invariant_and_zero_without_motion() -> None:
     # the largest change over the poses: adding a still pose changes nothing
     both = skeleton_bending(skel, [bar.vertices, bar.vertices, bent])
     np.testing.assert_allclose(both, sig, atol=1e-12, equal_nan=True)
+    # a loop (the torus' skeleton: every node of degree 2) and a window longer than the loop
+    torus = samples.torus(32, 12)
+    ring = extract_skeleton(torus)
+    assert ring.n_cycles == 1
+    for window in (0.06, 1.0):
+        flat = skeleton_bending(ring, [torus.vertices, torus.vertices * 1.5], window=window)
+        assert np.nanmax(flat) < 1e-6
 
 
 def test_bending_joints_at_the_hinge() -> None:
