@@ -66,8 +66,9 @@ DEFAULT_BEND_WINDOW = 0.06
 #: articulation joints next to a true one and the true joints' recall), window 0.06:
 #: 8° 0.71/1.0 | 1.0/1.0 (quadrupeds 9/9 and 14/14, recall 0.75 / 0.92; humanoids 8/9, 5/5,
 #: 0.9 / 0.8); 12° 0.83/1.0 | 1.0/1.0 (8/8, 9/9, 0.75 / 0.92; 5/6, 4/4, 0.7 / 0.7);
-#: 15° 1.0/1.0 | 1.0/1.0 (8/8, 8/8, 0.75 / 0.83; 3/4, 4/4, 0.6 / 0.7). Windows 0.05 and 0.07
-#: gave the cylinder 0.71 at 15°. The surface signal's peaks: cylinder 0.83/1.0, cube 0.6/0.6.
+#: 15° 1.0/1.0 | 1.0/1.0 (8/8, 8/8, 0.75 / 0.83; 3/4, 4/4, 0.6 / 0.7). At 15°, window 0.05
+#: gave the cylinder 0.71 / 1.0, window 0.07 the same figures as 0.06 but for one humanoid's
+#: (4/5). The surface signal's peaks: cylinder 0.83/1.0, cube 0.6/0.6.
 DEFAULT_MIN_BEND = 15.0
 
 #: Joints closer than this (fraction of the skeleton's bounding-box diagonal, along the
