@@ -140,6 +140,42 @@ def test_sumner_horse_retriangulated_poses():
     assert rho_d >= rho_a - 0.1
 
 
+#: Bending joints from the registration-free analysis against the same detector through the
+#: true correspondence (the identity: Sumner's poses share their connectivity), articulation
+#: joints within 5% of the diagonal, precision / recall reached: horse 0.71 / 0.86 (17 joints
+#: against 14), its decimated poses 0.81 / 0.79; cat 0.91 / 0.83, decimated 1.0 / 0.92. Bounds:
+#: those rounded down with room for another BLAS's roundoff.
+MIN_JOINTS_VS_TRUE_MAP = {"horse": 0.65, "cat": 0.8}
+
+
+@pytest.mark.parametrize("family", ["horse", "cat"])
+def test_bending_joints_against_the_true_correspondence(family):
+    """The joints the analysis' maps give against those the true correspondence gives, for the
+    poses as they are and with every other pose decimated to half its faces."""
+    from dataclasses import replace
+
+    from spectralpose import detect_joints, extract_skeleton
+
+    a, _ = sumner(family)
+    skel = extract_skeleton(a.reference)
+    identity = [np.arange(a.reference.n_vertices)] * len(a.meshes)
+    truth = detect_joints(skel, replace(a, correspondence=identity))
+    t = truth.positions[truth.kind == "articulation"]
+    diag = a.reference.bbox_diagonal
+    for decimate in (False, True):
+        got = detect_joints(skel, sumner(family, decimate=decimate)[0])
+        assert got.signal == "bending"
+        j = got.positions[got.kind == "articulation"]
+        d = np.linalg.norm(j[:, None] - t[None], axis=2) / diag
+        precision, recall = np.mean(d.min(axis=1) < 0.05), np.mean(d.min(axis=0) < 0.05)
+        print(
+            f"\n{family} (decimated: {decimate}) bending joints vs the true map's: "
+            f"{precision:.2f} / {recall:.2f} ({len(j)} against {len(t)})"
+        )
+        assert precision >= MIN_JOINTS_VS_TRUE_MAP[family]
+        assert recall >= MIN_JOINTS_VS_TRUE_MAP[family]
+
+
 def _dmat(path: Path) -> np.ndarray:
     tokens = path.read_text().split()
     cols, rows = int(tokens[0]), int(tokens[1])
