@@ -113,6 +113,57 @@ class Joints:
         child = np.flatnonzero(self.parent >= 0)
         return np.stack([self.parent[child], child], axis=1)
 
+    def bone_of_vertex(self, skel: Skeleton) -> np.ndarray:
+        """Which bone carries each vertex of the skeleton's mesh: a rigid skinning.
+
+        A skeleton node between a joint and its parent joint (on the shortest path from the
+        root that set the parent) belongs to that bone, the child joint's node too; the root's
+        node goes to its child bone with the most vertices, and nodes off every such path (the
+        far side of a loop) to the bone of the nearest node on one. Vertices take their node's
+        bone (``Skeleton.node_of_vertex``).
+
+        Parameters
+        ----------
+        skel : Skeleton
+            The skeleton the joints were detected on.
+
+        Returns
+        -------
+        (n,) int64 ndarray
+            Row of :attr:`bones`, or -1 (vertices of no node, skeleton components without a
+            bone).
+        """
+        if not isinstance(skel, Skeleton):
+            raise TypeError(f"skel: expected a Skeleton (got {type(skel).__name__})")
+        if self.node.size and self.node.max() >= skel.n_nodes:
+            raise ValueError("skel: these joints were not detected on this skeleton")
+        g = skel.graph
+        bone_of_node = np.full(skel.n_nodes, -1, dtype=np.int64)
+        bones = self.bones
+        if bones.shape[0] == 0:
+            return np.full(skel.node_of_vertex.shape[0], -1, dtype=np.int64)
+        _, paths = nx.single_source_dijkstra(g, int(self.node[0]), weight="length")
+        for k, (_, child) in enumerate(bones):
+            path = paths[int(self.node[child])]
+            parent_node = int(self.node[self.parent[child]])
+            start = path.index(parent_node)
+            bone_of_node[path[start + 1 :]] = k
+        lab = skel.node_of_vertex
+        ok = lab >= 0
+        size = np.bincount(lab[ok], minlength=skel.n_nodes)
+        kids = np.flatnonzero(bones[:, 0] == 0)
+        if kids.size:
+            load = [size[bone_of_node == k].sum() for k in kids]
+            bone_of_node[int(self.node[0])] = kids[int(np.argmax(load))]
+        reached = set(paths)
+        done = {i for i in reached if bone_of_node[i] >= 0}
+        rest = reached - done
+        if rest and done:
+            _, near = nx.multi_source_dijkstra(g, done, weight="length")
+            for i in rest:
+                bone_of_node[i] = bone_of_node[near[i][0]]
+        return np.where(ok, bone_of_node[np.maximum(lab, 0)], -1)
+
     def to_json(self) -> str:
         return json.dumps(
             {

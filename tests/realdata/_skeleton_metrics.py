@@ -31,6 +31,14 @@ def read_tgf(path: Path) -> tuple[np.ndarray, np.ndarray]:
     return np.array(joints), np.array(bones, dtype=np.int64).reshape(-1, 2)
 
 
+def read_dmat(path: Path) -> np.ndarray:
+    """A libigl ASCII ``.DMAT`` matrix (``cols rows`` then the values column by column), as a
+    (rows, cols) float64 array: CraGL's skinning weights, one row per vertex."""
+    tokens = path.read_text().split()
+    cols, rows = int(tokens[0]), int(tokens[1])
+    return np.array(tokens[2:], dtype=float).reshape(cols, rows).T
+
+
 def read_medit_boundary(path: Path) -> tuple[np.ndarray, np.ndarray]:
     """Boundary surface of a Medit tetrahedral mesh, outward-oriented (via libigl)."""
     import igl

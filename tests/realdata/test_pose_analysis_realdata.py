@@ -20,6 +20,8 @@ from spectralpose.analysis import RETRY_DISTORTION, PoseAnalysis, analyze_poses
 from spectralpose.correspondence import nearest_neighbors
 from tests.conftest import require_data
 
+from ._skeleton_metrics import read_dmat
+
 pytestmark = pytest.mark.realdata
 
 
@@ -176,12 +178,6 @@ def test_bending_joints_against_the_true_correspondence(family):
         assert recall >= MIN_JOINTS_VS_TRUE_MAP[family]
 
 
-def _dmat(path: Path) -> np.ndarray:
-    tokens = path.read_text().split()
-    cols, rows = int(tokens[0]), int(tokens[1])
-    return np.array(tokens[2:], dtype=float).reshape(cols, rows).T
-
-
 # AUC floors of curvature_range and rigidity_residual through the registration-free map, set
 # below the measured values (cylinder 0.89 / 0.87, cube 0.81 / 0.72, cheburashka 0.59 / 0.49).
 # Issue targets: 0.85 cheburashka, 0.80 the others — met on the cylinder and the cube.
@@ -205,7 +201,7 @@ def test_cragl_articulated_auc(name):
     root = require_data(f"cragl_skinning/{name}")
     folder = root / "cragl_skinning" / name
     meshes = [load(folder / f"{name}.obj")] + [load(p) for p in sorted(folder.glob("poses/*.obj"))]
-    label = _dmat(folder / f"{name}.DMAT").max(axis=1) < 0.9
+    label = read_dmat(folder / f"{name}.DMAT").max(axis=1) < 0.9
     a = analyze_poses(meshes, jobs=2)
     fig = correspondence_figures(a, [m.vertices for m in meshes])
     a_range, a_resid = auc(a.curvature_range, label), auc(a.rigidity_residual, label)
@@ -232,7 +228,7 @@ def test_cube_auc_over_vertex_orders():
     root = require_data("cragl_skinning/cube")
     folder = root / "cragl_skinning" / "cube"
     meshes = [load(folder / "cube.obj")] + [load(p) for p in sorted(folder.glob("poses/*.obj"))]
-    label = _dmat(folder / "cube.DMAT").max(axis=1) < 0.9
+    label = read_dmat(folder / "cube.DMAT").max(axis=1) < 0.9
     true_joints, true_bones = read_tgf(folder / "cube.tgf")
     skel = extract_skeleton(meshes[0])
     got, pr = [], []

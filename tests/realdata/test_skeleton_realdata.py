@@ -39,7 +39,7 @@ import pytest
 from spectralpose import Mesh, detect_joints, extract_skeleton, load_mesh
 from tests.conftest import require_data
 
-from ._skeleton_metrics import drop_branches, read_medit_boundary, read_tgf, score
+from ._skeleton_metrics import drop_branches, read_dmat, read_medit_boundary, read_tgf, score
 
 pytestmark = pytest.mark.realdata
 
@@ -75,6 +75,10 @@ MIN_PR = {"cylinder": (1.0, 1.0), "cube": (1.0, 1.0), "cheburashka": (0.5, 0.55)
 #: articulated middle, on which the peaks miss two of its three inner joints by more than 5%),
 #: cheburashka 0.57 / 0.58.
 MIN_PR_SURFACE = {"cylinder": (0.8, 1.0), "cube": (0.6, 0.6), "cheburashka": (0.55, 0.55)}
+#: Share of the vertices whose bone (``Joints.bone_of_vertex``) is mostly one rig bone's
+#: (largest skinning weight), reached, rounded down: cylinder 0.886, cube 0.925 (4 bones each,
+#: as the rig), cheburashka 0.753 (16 bones against 11: ears, branch points on the spine).
+MIN_BONE_PURITY = {"cylinder": 0.85, "cube": 0.9, "cheburashka": 0.7}
 #: Largest share of cheburashka's vertices on one skeleton node (reached 0.075; 0.354 when the
 #: centre field's source spur, head and upper torso, fell into one node).
 MAX_NODE_SHARE = 0.1
@@ -195,3 +199,10 @@ def test_joints_with_pose_analysis(name) -> None:
     assert s.precision >= p_min and s.recall >= r_min
     p_min, r_min = MIN_PR_SURFACE[name]
     assert surface.precision >= p_min and surface.recall >= r_min
+    # the bones as a rigid skinning, against the rig's (largest weight): most vertices of
+    # each of our bones are one rig bone's
+    rig = read_dmat(folder / f"{name}.DMAT").argmax(axis=1)
+    ours = joints.bone_of_vertex(skel)
+    purity = sum(np.bincount(rig[ours == b]).max() for b in np.unique(ours)) / ours.size
+    print(f"{name}: {len(joints.bones)} bones, purity against the rig's {purity:.3f}")
+    assert np.all(ours >= 0) and purity >= MIN_BONE_PURITY[name]

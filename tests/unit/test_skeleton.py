@@ -335,6 +335,15 @@ def test_bending_joints_at_the_hinge() -> None:
     hinge = int(np.flatnonzero(j.kind == "articulation")[0])
     assert j.parent[hinge] == 0
     assert j.parent[np.argmin(j.positions[:, 2])] == hinge
+    # two bones, the upper bar (root -> hinge) and the lower one (hinge -> lower end)
+    bone = j.bone_of_vertex(skel)
+    assert bone.shape == (bar.n_vertices,) and set(bone.tolist()) == {0, 1}
+    upper = int(np.flatnonzero(j.bones[:, 1] == hinge)[0])
+    away = np.abs(z - 0.4) > 0.3
+    assert np.mean((bone == upper)[away] == (z > 0.4)[away]) >= 0.97
+    ball = samples.icosphere(1)
+    with pytest.raises(ValueError, match="not detected on this skeleton"):
+        j.bone_of_vertex(extract_skeleton(ball, field=ball.vertices[:, 0]))
     Exact.parts = np.where(z < -0.2, 0, np.where(z > 1.0, 1, -1))  # now the lower bar
     assert detect_joints(skel, Exact()).positions[0, 2] == skel.nodes[:, 2].min()
 
