@@ -143,39 +143,48 @@ def test_sumner_horse_retriangulated_poses():
 
 
 #: Bending joints from the registration-free analysis against the same detector through the
-#: true correspondence (the identity: Sumner's poses share their connectivity), articulation
-#: joints within 5% of the diagonal, precision / recall reached: horse 0.71 / 0.86 (17 joints
-#: against 14), its decimated poses 0.81 / 0.79; cat 0.91 / 0.83, decimated 1.0 / 0.92. Bounds:
-#: those rounded down with room for another BLAS's roundoff.
-MIN_JOINTS_VS_TRUE_MAP = {"horse": 0.65, "cat": 0.8}
+#: true correspondence (the identity: these poses share their connectivity), articulation
+#: joints within 5% of the diagonal, precision / recall reached: Sumner horse 0.71 / 0.86 (17
+#: joints against 14), its decimated poses 0.81 / 0.79; Sumner cat 0.91 / 0.83, decimated
+#: 1.0 / 0.92; TOSCA horse (4 poses) 0.86 / 0.92. Bounds: those rounded down with room for
+#: another BLAS's roundoff.
+MIN_JOINTS_VS_TRUE_MAP = {"horse": 0.65, "cat": 0.8, "tosca horse": 0.8}
+
+
+def _joints_against_the_true_map(
+    a: PoseAnalysis, truth_of: PoseAnalysis
+) -> tuple[float, float, str]:
+    """Precision / recall of ``a``'s bending joints against those through the identity map of
+    ``truth_of`` (same reference pose), both on the reference's skeleton, and the counts."""
+    from dataclasses import replace
+
+    from spectralpose import detect_joints, extract_skeleton
+
+    skel = extract_skeleton(truth_of.reference)
+    identity = [np.arange(truth_of.reference.n_vertices)] * len(truth_of.meshes)
+    truth = detect_joints(skel, replace(truth_of, correspondence=identity))
+    got = detect_joints(skel, a)
+    assert got.signal == "bending"
+    t = truth.positions[truth.kind == "articulation"]
+    j = got.positions[got.kind == "articulation"]
+    d = np.linalg.norm(j[:, None] - t[None], axis=2) / truth_of.reference.bbox_diagonal
+    counts = f"({len(j)} joints against {len(t)})"
+    return float(np.mean(d.min(axis=1) < 0.05)), float(np.mean(d.min(axis=0) < 0.05)), counts
 
 
 @pytest.mark.parametrize("family", ["horse", "cat"])
 def test_bending_joints_against_the_true_correspondence(family):
     """The joints the analysis' maps give against those the true correspondence gives, for the
     poses as they are and with every other pose decimated to half its faces."""
-    from dataclasses import replace
-
-    from spectralpose import detect_joints, extract_skeleton
-
     a, _ = sumner(family)
-    skel = extract_skeleton(a.reference)
-    identity = [np.arange(a.reference.n_vertices)] * len(a.meshes)
-    truth = detect_joints(skel, replace(a, correspondence=identity))
-    t = truth.positions[truth.kind == "articulation"]
-    diag = a.reference.bbox_diagonal
     for decimate in (False, True):
-        got = detect_joints(skel, sumner(family, decimate=decimate)[0])
-        assert got.signal == "bending"
-        j = got.positions[got.kind == "articulation"]
-        d = np.linalg.norm(j[:, None] - t[None], axis=2) / diag
-        precision, recall = np.mean(d.min(axis=1) < 0.05), np.mean(d.min(axis=0) < 0.05)
+        got = sumner(family, decimate=decimate)[0]
+        precision, recall, n = _joints_against_the_true_map(got, a)
         print(
             f"\n{family} (decimated: {decimate}) bending joints vs the true map's: "
-            f"{precision:.2f} / {recall:.2f} ({len(j)} against {len(t)})"
+            f"{precision:.2f} / {recall:.2f} {n}"
         )
-        assert precision >= MIN_JOINTS_VS_TRUE_MAP[family]
-        assert recall >= MIN_JOINTS_VS_TRUE_MAP[family]
+        assert min(precision, recall) >= MIN_JOINTS_VS_TRUE_MAP[family]
 
 
 # AUC floors of curvature_range and rigidity_residual through the registration-free map, set
@@ -266,3 +275,6 @@ def test_tosca_horse_correspondence():
     print(f"\ntosca horse: within 0.05√A either {np.round(fig['either'], 3)}")
     assert same
     assert fig["either"].mean() >= 0.6
+    precision, recall, n = _joints_against_the_true_map(a, a)
+    print(f"tosca horse bending joints vs the true map's: {precision:.2f} / {recall:.2f} {n}")
+    assert min(precision, recall) >= MIN_JOINTS_VS_TRUE_MAP["tosca horse"]
