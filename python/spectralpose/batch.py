@@ -15,6 +15,8 @@ Result folder (``spectralpose analyze -o OUT`` and ``OUT/items/<id>/`` of a batc
     spectra/<pose>.npz      Spectrum.save of every pose (k = parameters.k)
     skeleton.npz .json .obj Skeleton.save / to_json / to_obj polyline, on the reference pose
     joints.npz .json .obj   Joints of the skeleton (bending peaks for models)
+    bones.npy               (n_ref,) int64: the bone (row of Joints.bones) carrying each vertex
+                            of the reference pose, -1 where none (Joints.bone_of_vertex)
     meshes/pose<p>_range.ply, pose<p>_parts.ply
                             every pose coloured by the curvature range (the rigidity map, carried
                             through the correspondence) and by rigid part (models only)
@@ -688,8 +690,8 @@ def analyze_files(
         ``reference``, ``n_vertices``, and for models ``signal``, ``threshold``, ``n_parts``,
         ``articulated_fraction``, ``shape_dna_distance`` (relative, per pose), ``segmentation``
         (or null); for both ``skeleton`` (``n_nodes``, ``n_ends``, ``n_branches``,
-        ``n_cycles``) and ``joints`` (``n_joints``, ``method``, ``signal``) or null when no
-        skeleton could be built (the reason is in ``warnings``).
+        ``n_cycles``) and ``joints`` (``n_joints``, ``n_bones``, ``method``, ``signal``) or
+        null when no skeleton could be built (the reason is in ``warnings``).
 
     Raises
     ------
@@ -880,9 +882,23 @@ def analyze_files(
             _save_atomic(joints.save, out / "joints.npz")
             write_text_atomic(out / "joints.json", joints.to_json())
             _save_atomic(joints.to_obj, out / "joints.obj")
-            files["joints"] = {"npz": "joints.npz", "json": "joints.json", "obj": "joints.obj"}
+            assert skel is not None
+            bones = joints.bone_of_vertex(skel)
+
+            def save_bones(path: Path) -> Path:
+                np.save(path, bones)
+                return path
+
+            _save_atomic(save_bones, out / "bones.npy")
+            files["joints"] = {
+                "npz": "joints.npz",
+                "json": "joints.json",
+                "obj": "joints.obj",
+                "bones": "bones.npy",
+            }
             summary["joints"] = {
                 "n_joints": joints.n_joints,
+                "n_bones": int(joints.bones.shape[0]),
                 "method": joints.method,
                 "signal": joints.signal,
                 "kinds": {

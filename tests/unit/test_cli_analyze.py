@@ -177,6 +177,11 @@ def test_analyze_outputs_load_back(analyzed):
     joints = Joints.load(out / "joints.npz")
     jj = json.loads((out / "joints.json").read_text())
     assert len(jj["positions"]) == joints.n_joints == doc["summary"]["joints"]["n_joints"]
+    bones = np.load(out / doc["files"]["joints"]["bones"])
+    assert bones.shape == (a.reference.n_vertices,) and bones.dtype == np.int64
+    assert doc["summary"]["joints"]["n_bones"] == joints.bones.shape[0]
+    assert bones.min() >= 0 and bones.max() < joints.bones.shape[0]
+    np.testing.assert_array_equal(bones, joints.bone_of_vertex(skel))
     # coloured PLYs of the rigidity map and the parts on every pose
     plys = doc["files"]["meshes"]
     assert sorted(plys) == sorted(
