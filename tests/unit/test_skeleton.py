@@ -312,7 +312,7 @@ def test_bending_joints_at_the_hinge() -> None:
     bar, bent = _bent_bar(np.radians(40.0))
     skel = extract_skeleton(bar)
 
-    class Exact:  # the two attributes detect_joints reads of a PoseAnalysis, exact here
+    class Exact:  # what detect_joints reads of a PoseAnalysis, the positions exact here
         reference = bar
         signal = np.zeros(bar.n_vertices)
 
