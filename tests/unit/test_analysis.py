@@ -288,9 +288,10 @@ def test_joints_from_the_analysis_of_procedural_poses(figures, analysis):
         # rooted in the largest rigid part, here the trunk: its 50 nearest vertices are spine's
         near = np.argsort(np.linalg.norm(fig.mesh.vertices - joints.positions[0], axis=1))[:50]
         assert np.bincount(fig.bone_of_vertex[near]).argmax() == 0, signal
-    # the bones as a rigid segmentation: most vertices of each of ours are one true bone's
-    # (measured 0.81 of the vertices; 17 bones against 13: branch points split the trunk)
-    ours = joints.bone_of_vertex(skel)
+    # the default joints' bones as a rigid segmentation: most vertices of each of ours are one
+    # true bone's (measured 0.81 of the vertices; 17 bones against 13: branch points split the
+    # trunk)
+    ours = detect_joints(skel, analysis).bone_of_vertex(skel)
     assert np.all(ours >= 0)
     purity = sum(np.bincount(fig.bone_of_vertex[ours == b]).max() for b in np.unique(ours))
     assert purity / ours.size >= 0.75
