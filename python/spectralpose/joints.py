@@ -313,11 +313,8 @@ def _core_nodes(skel: Skeleton, analysis: object | None) -> set[int]:
     parts = getattr(analysis, "parts", None)
     if parts is None or not np.any(np.asarray(parts) == 0):
         return set()
-    lab = skel.node_of_vertex
-    ok = lab >= 0
-    inside = np.bincount(lab[ok], weights=np.asarray(parts)[ok] == 0, minlength=skel.n_nodes)
-    count = np.bincount(lab[ok], minlength=skel.n_nodes)
-    return set(np.flatnonzero(inside > 0.5 * np.maximum(count, 1)).tolist())
+    share = _node_signal(skel, np.asarray(parts) == 0)  # NaN on nodes without vertices
+    return set(np.flatnonzero(share > 0.5).tolist())
 
 
 def _root(
