@@ -227,6 +227,12 @@ def _node_signal(skel: Skeleton, articulation: object) -> np.ndarray:
     return out
 
 
+def _diagonal(skel: Skeleton) -> float:
+    """The skeleton's bounding-box diagonal (1 for a single point): the unit of windows and
+    separations."""
+    return float(np.linalg.norm(np.ptp(skel.nodes, axis=0))) or 1.0
+
+
 def _chain_end(g: nx.Graph, start: int, first: int, length: float) -> int:
     """The node reached from ``start`` through its neighbour ``first`` after ``length`` along
     the skeleton, stopping early at a branch point or an end (or back at ``start`` on a loop
@@ -280,7 +286,7 @@ def skeleton_bending(
     if not 0 < window <= 1:
         raise ValueError(f"window: expected a fraction of the diagonal in (0, 1] (got {window!r})")
     g = skel.graph
-    diag = float(np.linalg.norm(np.ptp(skel.nodes, axis=0))) or 1.0
+    diag = _diagonal(skel)
     lab = skel.node_of_vertex
     ok = lab >= 0
     count = np.bincount(lab[ok], minlength=skel.n_nodes)
@@ -405,11 +411,7 @@ def detect_joints(
             )
         signal = signal or "bending"
         if signal == "bending":
-            node_signal = skeleton_bending(
-                skel,
-                analysis.matched_positions(),
-                window=window,  # type: ignore[attr-defined]
-            )
+            node_signal = skeleton_bending(skel, analysis.matched_positions(), window=window)
             thresh = np.radians(min_bend)
         else:
             articulation = analysis.signal
@@ -432,7 +434,7 @@ def detect_joints(
     if not key:  # a pure cycle: take its lowest node
         key = [int(np.argmin(skel.node_value))]
     kinds: dict[int, str] = {i: ("end" if g.degree(i) == 1 else "branch") for i in key}
-    diag = float(np.linalg.norm(np.ptp(skel.nodes, axis=0))) or 1.0
+    diag = _diagonal(skel)
     min_gap = separation * diag
     method: JointMethod = "skeleton-only"
     if node_signal is not None:
