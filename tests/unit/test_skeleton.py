@@ -314,7 +314,7 @@ def test_bending_joints_at_the_hinge() -> None:
 
     class Exact:  # what detect_joints reads of a PoseAnalysis, the positions exact here
         reference = bar
-        signal = np.zeros(bar.n_vertices)
+        signal = np.exp(-((bar.vertices[:, 2] - 0.4) ** 2) / 0.02)  # a surface signal at z0
 
         def matched_positions(self):
             return [bar.vertices, bent]
@@ -327,6 +327,8 @@ def test_bending_joints_at_the_hinge() -> None:
     assert not np.any(detect_joints(skel, Exact(), min_bend=50.0).kind == "articulation")
     surface = detect_joints(skel, Exact(), signal="surface")
     assert surface.signal == "surface"
+    peaks = surface.positions[surface.kind == "articulation"]
+    assert peaks.shape == (1, 3) and abs(peaks[0, 2] - 0.4) < 0.15
     # the root is the joint in the largest rigid part (part 0: the upper bar), bones follow
     z = bar.vertices[:, 2]
     Exact.parts = np.where(z > 1.0, 0, np.where(z < -0.2, 1, -1))
