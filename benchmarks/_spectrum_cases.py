@@ -28,7 +28,7 @@ import scipy.sparse.linalg as spla
 from lapy import Solver, TriaMesh  # the `bench` extra; imported here, outside every timed call
 
 import spectralpose
-from spectralpose.spectrum import LaplaceOperator, laplace_spectrum
+from spectralpose.spectral.spectrum import LaplaceOperator, laplace_spectrum
 
 REPO = Path(__file__).resolve().parents[1]
 CAT = Path("tosca") / "cat" / "cat0.off"

@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 
 from spectralpose import MeshQualityWarning, load_mesh
-from spectralpose.analysis import analyze_poses
+from spectralpose.pose.analysis import analyze_poses
 
 DATA = Path(
     os.environ.get("SPECTRALPOSE_DATA", Path(__file__).resolve().parents[2] / "shared/data")
@@ -56,7 +56,7 @@ SCRIPT = """
 import resource, sys, warnings, json
 sys.path.insert(0, {bench!r})
 from bench_pose_analysis import horse_meshes
-from spectralpose.analysis import analyze_poses
+from spectralpose.pose.analysis import analyze_poses
 a = analyze_poses(horse_meshes(), jobs=2, k_smooth=130)
 own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 kids = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss

@@ -28,7 +28,7 @@ from _spectrum_cases import (
 )
 
 import spectralpose
-from spectralpose.spectrum import LaplaceOperator, laplace_spectrum
+from spectralpose.spectral.spectrum import LaplaceOperator, laplace_spectrum
 
 #: Relative agreement of λ_i (i ≥ 1) with the eigsh reference: both solvers converge to
 #: machine precision (spectralpose: residual 1e-9 → eigenvalue error ~1e-18·k; ARPACK tol=0),

@@ -2,23 +2,7 @@
 
 from importlib.metadata import PackageNotFoundError, version
 
-from .analysis import (
-    AnalysisParameters,
-    DifferentModelWarning,
-    MapQualityWarning,
-    PoseAnalysis,
-    analyze_poses,
-)
-from .correspondence import Correspondence, spectral_correspondence
-from .curvature import mean_curvature, smoothed_mean_curvature, spectral_lowpass
-from .dna import (
-    RetrievalScores,
-    retrieval_scores,
-    shape_dna,
-    shape_dna_distance,
-    shape_dna_distances,
-)
-from .embedding import spectral_embedding
+from . import _compat
 from .errors import (
     ConvergenceError,
     InvalidMeshError,
@@ -28,10 +12,38 @@ from .errors import (
     SpectralPoseWarning,
     SpectrumWarning,
 )
-from .io import SUPPORTED_EXTENSIONS, load_mesh, save_mesh
-from .joints import Joints, detect_joints, skeleton_bending
-from .mesh import Component, Mesh, MeshProblem, MeshReport, Topology, mesh_report
-from .render import (
+from .mesh.gate import Component, Mesh, MeshProblem, MeshReport, Topology, mesh_report
+from .mesh.io import SUPPORTED_EXTENSIONS, load_mesh, save_mesh
+from .pose.analysis import (
+    AnalysisParameters,
+    DifferentModelWarning,
+    MapQualityWarning,
+    PoseAnalysis,
+    analyze_poses,
+)
+from .pose.correspondence import Correspondence, spectral_correspondence
+from .pose.curvature import mean_curvature, smoothed_mean_curvature, spectral_lowpass
+from .skeleton import (
+    Contours,
+    ReebGraph,
+    Skeleton,
+    SkeletonError,
+    extract_skeleton,
+    iso_contours,
+    reeb_graph,
+)
+from .skeleton.joints import Joints, detect_joints, skeleton_bending
+from .spectral.dna import (
+    RetrievalScores,
+    retrieval_scores,
+    shape_dna,
+    shape_dna_distance,
+    shape_dna_distances,
+)
+from .spectral.embedding import spectral_embedding
+from .spectral.spectrum import LaplaceOperator, Spectrum, laplace_spectrum
+from .viz.draw import draw_skeleton
+from .viz.render import (
     part_colors,
     render_analysis,
     render_parts,
@@ -39,22 +51,15 @@ from .render import (
     save_colored_ply,
     vertex_colors,
 )
-from .skeleton import (
-    Contours,
-    ReebGraph,
-    Skeleton,
-    SkeletonError,
-    draw_skeleton,
-    extract_skeleton,
-    iso_contours,
-    reeb_graph,
-)
-from .spectrum import LaplaceOperator, Spectrum, laplace_spectrum
 
 try:
     __version__ = version("spectralpose")
 except PackageNotFoundError:  # pragma: no cover - running from a source tree
     __version__ = "0+unknown"
+
+_compat.install()  # the 0.2 module paths (spectralpose.analysis, ...) still import, with a warning
+#: Old submodule attributes (``spectralpose.io``, ...) resolve to the moved modules, with a warning.
+__getattr__ = _compat.deprecated_attributes(__name__, {})
 
 __all__ = [
     "SUPPORTED_EXTENSIONS",

@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 
 from . import _core  # type: ignore[attr-defined]  # compiled extension, no stub
-from .mesh import Topology
+from .mesh.gate import Topology
 
 __all__ = [
     "halfedge_mesh_native",

@@ -24,10 +24,10 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .dna import retrieval_scores, shape_dna, shape_dna_distances
 from .errors import SpectralPoseError
-from .mesh import Mesh
-from .spectrum import laplace_spectrum
+from .mesh.gate import Mesh
+from .spectral.dna import retrieval_scores, shape_dna, shape_dna_distances
+from .spectral.spectrum import laplace_spectrum
 
 MESH_SUFFIXES = (".obj", ".off", ".ply")
 
@@ -121,7 +121,7 @@ def _cmd_dna(args: argparse.Namespace) -> int:
     labels: dict[str, str] = {}
     if args.labels:
         labels = _read_labels(Path(args.labels))
-    from .io import load_mesh
+    from .mesh.io import load_mesh
 
     items: list[_Item] = []
     failed = 0
@@ -209,7 +209,7 @@ def _progress_bar(total: int, *, quiet: bool, unit: str):
 
 
 def _parameters(args: argparse.Namespace):
-    from .batch import BatchParameters
+    from .batch.run import BatchParameters
 
     try:
         return BatchParameters(
@@ -266,7 +266,7 @@ def _print_analysis(doc: dict, out_dir: Path) -> None:
 
 
 def _run_analysis(paths: list[str], out_dir: Path, args: argparse.Namespace, params) -> dict:
-    from .batch import analyze_files, analyze_steps
+    from .batch.run import analyze_files, analyze_steps
 
     steps = analyze_steps(len(paths), figures=params.figures)
     bar = _progress_bar(len(steps), quiet=args.quiet, unit="step")
@@ -306,13 +306,13 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
 
 
 def _json(doc: dict) -> str:
-    from .batch import dumps
+    from .batch.run import dumps
 
     return dumps(doc, indent=None)
 
 
 def _cmd_batch(args: argparse.Namespace) -> int:
-    from .batch import run_batch
+    from .batch.run import run_batch
 
     if not Path(args.folder).is_dir():
         raise _UsageError(f"DIR: not a folder ({args.folder!r})")
@@ -384,8 +384,8 @@ def _cmd_batch(args: argparse.Namespace) -> int:
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    from .batch import BatchParameters
-    from .io import save_mesh
+    from .batch.run import BatchParameters
+    from .mesh.io import save_mesh
     from .samples import figure_poses
 
     out = Path(args.output)

@@ -35,7 +35,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import ArrayLike
 
-from .mesh import Mesh, topology_numpy
+from .mesh.gate import Mesh, topology_numpy
 
 __all__ = [
     "ArticulatedFigure",

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from spectralpose import MeshQualityWarning, laplace_spectrum, retrieval_scores, shape_dna
-from spectralpose.dna import shape_dna_distances
-from spectralpose.io import load_mesh
+from spectralpose.mesh.io import load_mesh
+from spectralpose.spectral.dna import shape_dna_distances
 from tests.conftest import require_data
 
 pytestmark = pytest.mark.realdata

@@ -16,8 +16,8 @@ import pytest
 from scipy.stats import rankdata, spearmanr
 
 from spectralpose import Mesh, MeshQualityWarning, load_mesh
-from spectralpose.analysis import RETRY_DISTORTION, PoseAnalysis, analyze_poses
-from spectralpose.correspondence import nearest_neighbors
+from spectralpose.pose.analysis import RETRY_DISTORTION, PoseAnalysis, analyze_poses
+from spectralpose.pose.correspondence import nearest_neighbors
 from tests.conftest import require_data
 
 from ._skeleton_metrics import read_dmat

@@ -166,7 +166,7 @@ def test_joints_with_pose_analysis(name) -> None:
     default; cylinder 1.0 / 1.0, cube 1.0 / 1.0, cheburashka 0.53 / 0.58) and the surface
     signal, the curvature range (0.83 / 1.0, 0.6 / 0.6, 0.57 / 0.58). ``rigidity_residual``
     (passed as ``articulation=``) is printed for comparison: 1.0 / 1.0, 0.8 / 0.6, 0.62 / 0.58."""
-    from spectralpose.analysis import analyze_poses
+    from spectralpose.pose.analysis import analyze_poses
 
     mesh, true_joints, true_bones = _load(name)
     root = require_data(CASES[name][0])

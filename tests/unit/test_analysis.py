@@ -7,17 +7,17 @@ import pytest
 from scipy.stats import rankdata
 
 from spectralpose import Mesh, laplace_spectrum
-from spectralpose.analysis import DifferentModelWarning, PoseAnalysis, analyze_poses
-from spectralpose.correspondence import map_distortion, spectral_correspondence
-from spectralpose.curvature import (
+from spectralpose.pose.analysis import DifferentModelWarning, PoseAnalysis, analyze_poses
+from spectralpose.pose.correspondence import map_distortion, spectral_correspondence
+from spectralpose.pose.curvature import (
     HEAT_TIME,
     mean_curvature,
     smoothed_mean_curvature,
     spectral_lowpass,
 )
-from spectralpose.embedding import spectral_embedding
-from spectralpose.rigidity import otsu_threshold, segment_parts
+from spectralpose.pose.rigidity import otsu_threshold, segment_parts
 from spectralpose.samples import figure_poses, icosphere, torus
+from spectralpose.spectral.embedding import spectral_embedding
 
 
 def auc(score: np.ndarray, label: np.ndarray) -> float:
@@ -188,7 +188,7 @@ def test_heat_smoothing_is_less_triangulation_dependent():
 
 
 def test_retry_helpers_rotate_within_near_degenerate_pairs():
-    from spectralpose.analysis import _near_degenerate_pairs, _rotated
+    from spectralpose.pose.analysis import _near_degenerate_pairs, _rotated
 
     sphere = icosphere(3)
     spec = laplace_spectrum(sphere, 12)
@@ -205,8 +205,8 @@ def test_retry_helpers_rotate_within_near_degenerate_pairs():
 def test_symmetric_reference_searches_every_pose(figures, monkeypatch):
     """A reference with a degenerate eigenspace (a surface of revolution) gets the wide search
     for every pose, even with two poses; an asymmetric figure gets none of it."""
-    import spectralpose.analysis as analysis_module
-    from spectralpose.analysis import _has_degenerate_pair
+    import spectralpose.pose.analysis as analysis_module
+    from spectralpose.pose.analysis import _has_degenerate_pair
     from spectralpose.samples import capsule
 
     tube = capsule()
@@ -233,7 +233,7 @@ def test_symmetric_reference_searches_every_pose(figures, monkeypatch):
 
 def _kabsch_residuals_twin(reference: Mesh, pose: np.ndarray, size: int) -> np.ndarray:
     """Slow twin of ``rigid_fit_residuals``: an explicit best rotation-or-reflection per vertex."""
-    from spectralpose.rigidity import _neighbourhoods
+    from spectralpose.pose.rigidity import _neighbourhoods
 
     nbr = _neighbourhoods(reference, size)
     out = np.empty(reference.n_vertices)
@@ -249,7 +249,7 @@ def _kabsch_residuals_twin(reference: Mesh, pose: np.ndarray, size: int) -> np.n
 def test_rigid_fit_residuals_closed_form_matches_explicit_kabsch():
     from scipy.spatial.transform import Rotation
 
-    from spectralpose.rigidity import rigid_fit_residuals
+    from spectralpose.pose.rigidity import rigid_fit_residuals
 
     sphere = icosphere(2)
     rng = np.random.default_rng(7)

@@ -15,7 +15,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from spectralpose.analysis import PoseAnalysis
 from spectralpose.batch import (
     BatchError,
     BatchParameters,
@@ -24,7 +23,8 @@ from spectralpose.batch import (
     rand_index,
     run_batch,
 )
-from spectralpose.io import save_mesh
+from spectralpose.mesh.io import save_mesh
+from spectralpose.pose.analysis import PoseAnalysis
 from spectralpose.samples import capsule, icosphere, torus
 
 #: Small spectra keep every item well under a second (meshes of 160-600 vertices).

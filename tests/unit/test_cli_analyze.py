@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from spectralpose.io import save_mesh
+from spectralpose.mesh.io import save_mesh
 from spectralpose.samples import figure_poses, torus
 
 #: Coarse sample poses (~2.4k vertices): the whole pipeline in a few seconds.
@@ -187,7 +187,7 @@ def test_analyze_outputs_load_back(analyzed):
     assert sorted(plys) == sorted(
         f"meshes/pose{p}_{what}.ply" for p in range(3) for what in ("range", "parts")
     )
-    from spectralpose.io import load_mesh
+    from spectralpose.mesh.io import load_mesh
 
     for p in range(3):
         m = load_mesh(out / f"meshes/pose{p}_parts.ply")

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from spectralpose.correspondence import KDTREE_MAX_DIM, _schedule_ks, nearest_neighbors
+from spectralpose.pose.correspondence import KDTREE_MAX_DIM, _schedule_ks, nearest_neighbors
 
 #: float32 GEMM: a near-tie may resolve to the other point; its distance stays this close
 NN_DISTANCE_RTOL = 1e-4
@@ -37,7 +37,7 @@ def test_two_schedules_return_the_winners_own_map():
     """The schedules are compared on a subsample; the winner then runs on the whole sample
     from the same start, so its map is exactly the one that schedule alone gives."""
     from spectralpose import laplace_spectrum
-    from spectralpose.correspondence import spectral_correspondence
+    from spectralpose.pose.correspondence import spectral_correspondence
     from spectralpose.samples import figure_poses
 
     figs = figure_poses(2, kind="quadruped", seed=0, resolution=32)

@@ -18,7 +18,7 @@ from spectralpose import (
     shape_dna_distance,
     shape_dna_distances,
 )
-from spectralpose.io import save_mesh
+from spectralpose.mesh.io import save_mesh
 from spectralpose.samples import icosphere, torus
 
 REPO = Path(__file__).resolve().parents[2]

@@ -1,4 +1,4 @@
-"""Tests of spectralpose.io: exact round trips, format variants and a zoo of broken files."""
+"""Tests of spectralpose.mesh.io: exact round trips, format variants and a zoo of broken files."""
 
 from __future__ import annotations
 
@@ -16,8 +16,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from spectralpose.errors import InvalidMeshError, MeshFileError, MeshQualityWarning
-from spectralpose.io import SUPPORTED_EXTENSIONS, load_mesh, save_mesh
 from spectralpose.mesh import Mesh
+from spectralpose.mesh.io import SUPPORTED_EXTENSIONS, load_mesh, save_mesh
 
 REPO = Path(__file__).resolve().parents[2]
 

@@ -13,8 +13,9 @@ import pytest
 from matplotlib.image import imread
 
 from spectralpose import Mesh, load_mesh
-from spectralpose.analysis import analyze_poses
-from spectralpose.render import (
+from spectralpose.pose.analysis import analyze_poses
+from spectralpose.samples import figure_poses, icosphere
+from spectralpose.viz.render import (
     ARTICULATED_RGB,
     ASPECT_RANGE,
     MARGIN,
@@ -28,7 +29,6 @@ from spectralpose.render import (
     save_colored_ply,
     vertex_colors,
 )
-from spectralpose.samples import figure_poses, icosphere
 
 #: matplotlib's colormaps are 256-entry tables: position t picks entry floor(256 t), so a colour
 #: channel is within one table step (1/255 of the range, 1 in uint8) of 255 t.
@@ -158,7 +158,7 @@ def test_render_is_headless_and_leaves_pyplot_alone(tmp_path) -> None:
         f"""
         import sys, matplotlib
         backend = dict.__getitem__(matplotlib.rcParams, "backend")  # reading it would resolve it
-        from spectralpose.render import render_scalar
+        from spectralpose.viz.render import render_scalar
         from spectralpose.samples import icosphere
         s = icosphere(2)
         render_scalar(s, s.vertices[:, 0], {str(tmp_path / "h.png")!r}, size=64)

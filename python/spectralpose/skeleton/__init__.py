@@ -1,7 +1,7 @@
 """Skeletons from a scalar field (paper Section 6): iso-contours, iso-contour shrinking, the
-Reeb graph and the simplified, embedded skeleton."""
+Reeb graph, the simplified, embedded skeleton and its joints (:mod:`.joints`)."""
 
-from .draw import draw_skeleton
+from .. import _compat
 from .extract import (
     DEFAULT_CENTRE_PRUNE,
     DEFAULT_PRUNE,
@@ -12,22 +12,28 @@ from .extract import (
     skeleton_field,
 )
 from .isocontour import Contours, iso_contour_levels, iso_contours
+from .joints import Joints, detect_joints, skeleton_bending
 from .reeb import ReebGraph, reeb_graph
 from .shrink import shrink
+
+#: ``spectralpose.skeleton.draw_skeleton`` moved to :mod:`spectralpose.viz.draw` (a later layer).
+__getattr__ = _compat.deprecated_attributes(__name__, {"draw_skeleton": "spectralpose.viz.draw"})
 
 __all__ = [
     "DEFAULT_CENTRE_PRUNE",
     "DEFAULT_PRUNE",
     "DEFAULT_SPACING",
     "Contours",
+    "Joints",
     "ReebGraph",
     "Skeleton",
     "SkeletonError",
-    "draw_skeleton",
+    "detect_joints",
     "extract_skeleton",
     "iso_contour_levels",
     "iso_contours",
     "reeb_graph",
     "shrink",
+    "skeleton_bending",
     "skeleton_field",
 ]

@@ -40,8 +40,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..errors import MeshQualityWarning, SpectralPoseError
-from ..mesh import Mesh
-from ..spectrum import Spectrum, laplace_spectrum
+from ..mesh.gate import Mesh
+from ..spectral.spectrum import Spectrum, laplace_spectrum
 from .isocontour import _readonly, as_field, halfedges_of
 from .reeb import ReebGraph, reeb_graph
 from .shrink import shrink
@@ -226,7 +226,7 @@ class Skeleton:
 
     def to_obj(self, path: str | Path) -> Path:
         """Write the skeleton as an OBJ polyline (``v`` per node, ``l`` per edge)."""
-        from ..io import save_polyline
+        from ..mesh.io import save_polyline
 
         return save_polyline(path, self.nodes, self.edges, comment="spectralpose skeleton")
 

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from .._native import halfedge_mesh_native
-from ..mesh import Mesh
+from ..mesh.gate import Mesh
 
 __all__ = ["Contours", "as_field", "halfedges_of", "iso_contour_levels", "iso_contours"]
 

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import networkx as nx
 import numpy as np
 
-from ..mesh import Mesh
+from ..mesh.gate import Mesh
 from .isocontour import _readonly, as_field, halfedges_of
 
 __all__ = ["NODE_KINDS", "ReebGraph", "reeb_graph"]

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..mesh import Mesh
+from ..mesh.gate import Mesh
 from .isocontour import as_field, halfedges_of
 
 __all__ = ["MAX_SHRINK_ITERATIONS", "shrink"]

@@ -8,11 +8,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..mesh import Mesh
-from .extract import Skeleton
+from ..mesh.gate import Mesh
+from ..skeleton.extract import Skeleton
 
 if TYPE_CHECKING:
-    from ..joints import Joints
+    from ..skeleton.joints import Joints
 
 __all__ = ["draw_skeleton"]
 

@@ -37,8 +37,8 @@ from typing import Literal
 
 import numpy as np
 
-from .errors import InvalidMeshError, MeshFileError, MeshQualityWarning
-from .mesh import Mesh
+from ..errors import InvalidMeshError, MeshFileError, MeshQualityWarning
+from .gate import Mesh
 
 __all__ = ["SUPPORTED_EXTENSIONS", "load_mesh", "save_mesh", "save_polyline"]
 

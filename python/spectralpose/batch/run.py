@@ -68,7 +68,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .errors import SpectralPoseError, check_choice
+from ..errors import SpectralPoseError, check_choice
 
 __all__ = [
     "RESULT_SCHEMA",
@@ -252,7 +252,7 @@ def versions() -> dict[str, str]:
 
     import scipy
 
-    from . import __version__
+    from .. import __version__
 
     out = {
         "spectralpose": __version__,
@@ -279,7 +279,7 @@ def file_digest(path: str | Path) -> str:
 
 def params_hash(parameters: BatchParameters, digests: Sequence[str], kind: str) -> str:
     """The identity of an item's results: parameters, version and input contents."""
-    from . import __version__
+    from .. import __version__
 
     payload = json.dumps(
         {
@@ -700,12 +700,12 @@ def analyze_files(
     ValueError, SpectralPoseError
         When the analysis cannot run (too few vertices for the parameters, ...).
     """
-    from . import __version__
-    from .dna import shape_dna
-    from .io import load_mesh
-    from .joints import detect_joints
-    from .skeleton import extract_skeleton
-    from .spectrum import laplace_spectrum
+    from .. import __version__
+    from ..mesh.io import load_mesh
+    from ..skeleton import extract_skeleton
+    from ..skeleton.joints import detect_joints
+    from ..spectral.dna import shape_dna
+    from ..spectral.spectrum import laplace_spectrum
 
     params = parameters or BatchParameters()
     sources: list[str] = [str(p) for p in paths]
@@ -792,7 +792,7 @@ def analyze_files(
             )
         analysis = None
         if n >= 2:
-            from .analysis import analyze_poses
+            from ..pose.analysis import analyze_poses
 
             steps("pose analysis")
             analysis = analyze_poses(
@@ -910,7 +910,7 @@ def analyze_files(
             summary["joints"] = None
 
         if params.figures:
-            from . import report
+            from ..viz import report
 
             steps("figures")
             files["figures"], files["meshes"] = report.write_figures(
@@ -954,7 +954,7 @@ def analyze_files(
         "warnings": caught,
         "failed_inputs": failed_inputs,
     }
-    from . import report
+    from ..viz import report
 
     doc["timings"] = {**steps.timings, "total": time.perf_counter() - t_start}
     report.write_item_report(out, doc)
@@ -1252,7 +1252,7 @@ def _retrieval(
     records: Sequence[dict[str, Any]], out: Path, items: dict[str, BatchItem], n_dna: int
 ) -> tuple[Any, dict[str, Any]]:
     """Shape-DNA of every analysed file, the distance matrix, nearest neighbours and scores."""
-    from .dna import retrieval_scores, shape_dna_distances
+    from ..spectral.dna import retrieval_scores, shape_dna_distances
 
     names: list[str] = []
     labels: list[str | None] = []
@@ -1427,7 +1427,7 @@ def run_batch(
         "retrieval": retrieval["scores"],
     }
     write_text_atomic(out / "batch.json", dumps(batch_doc))
-    from . import report
+    from ..viz import report
 
     report.write_batch_report(out, batch_doc, ordered, retrieval)
     return result

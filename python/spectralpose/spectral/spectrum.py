@@ -31,9 +31,9 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.sparse.csgraph import connected_components
 
-from . import _igl
-from .errors import ConvergenceError, InvalidMeshError, SpectrumWarning
-from .mesh import Mesh
+from .. import _igl
+from ..errors import ConvergenceError, InvalidMeshError, SpectrumWarning
+from ..mesh.gate import Mesh
 
 __all__ = ["LaplaceOperator", "Spectrum", "laplace_spectrum"]
 

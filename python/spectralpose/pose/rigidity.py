@@ -18,7 +18,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from .mesh import Mesh
+from ..mesh.gate import Mesh
 
 __all__ = ["otsu_threshold", "rigid_fit_residuals", "segment_parts"]
 

@@ -27,9 +27,9 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 from scipy.spatial import cKDTree
 
-from .embedding import unit_area_basis
-from .mesh import Mesh
-from .spectrum import Spectrum
+from ..mesh.gate import Mesh
+from ..spectral.embedding import unit_area_basis
+from ..spectral.spectrum import Spectrum
 
 __all__ = [
     "Correspondence",

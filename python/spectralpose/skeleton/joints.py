@@ -33,8 +33,8 @@ import networkx as nx
 import numpy as np
 import scipy.sparse as sp
 
-from .skeleton.extract import Skeleton, SkeletonError
-from .skeleton.isocontour import _readonly
+from .extract import Skeleton, SkeletonError
+from .isocontour import _readonly
 
 __all__ = [
     "DEFAULT_BEND_WINDOW",
@@ -178,7 +178,7 @@ class Joints:
 
     def to_obj(self, path: str | Path) -> Path:
         """Joints as OBJ vertices and bones as ``l`` polyline elements."""
-        from .io import save_polyline
+        from ..mesh.io import save_polyline
 
         return save_polyline(path, self.positions, self.bones, comment="spectralpose joints")
 

@@ -24,7 +24,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
-from .errors import InvalidMeshError, MeshQualityWarning
+from ..errors import InvalidMeshError, MeshQualityWarning
 
 __all__ = [
     "Component",
@@ -612,7 +612,7 @@ class Mesh:
     @cached_property
     def topology(self) -> Topology:
         """Topology computed by the C++ core on an OpenMesh ``TriMesh``."""
-        from ._native import topology_native
+        from .._native import topology_native
 
         return topology_native(self.vertices, self.faces)
 

@@ -190,7 +190,7 @@ def write_figures(
 
     Returns the figures (key → path relative to ``out``) and the PLY paths.
     """
-    from .mesh import Mesh
+    from ..mesh.gate import Mesh
     from .render import render_analysis, render_parts, render_scalar
 
     fig_dir = out / "figures"
@@ -277,7 +277,7 @@ def write_figures(
 
     # Figs. 7 and 9: skeleton and joints
     if skeleton is not None:
-        from .skeleton import draw_skeleton
+        from .draw import draw_skeleton
 
         ref_mesh = meshes[reference]
         vert = resolve_up(ref_mesh, up)
@@ -343,7 +343,7 @@ def _fmt(x: object, digits: int = 4) -> str:
 
 
 def _write(path: Path, text: str) -> Path:
-    from .batch import write_text_atomic
+    from ..batch.run import write_text_atomic
 
     return write_text_atomic(path, text)
 

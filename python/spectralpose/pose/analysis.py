@@ -18,6 +18,10 @@ import numpy as np
 from scipy.spatial import cKDTree
 from threadpoolctl import threadpool_limits
 
+from ..errors import MeshQualityWarning, SpectralPoseWarning, check_choice
+from ..mesh.gate import Mesh
+from ..spectral.dna import shape_dna, shape_dna_distance
+from ..spectral.spectrum import LaplaceOperator, Spectrum
 from .correspondence import (
     DEFAULT_SCHEDULES,
     Correspondence,
@@ -26,11 +30,7 @@ from .correspondence import (
     spectral_correspondence,
 )
 from .curvature import mean_curvature, smoothed_mean_curvature
-from .dna import shape_dna, shape_dna_distance
-from .errors import MeshQualityWarning, SpectralPoseWarning, check_choice
-from .mesh import Mesh
 from .rigidity import otsu_threshold, rigid_fit_residuals, segment_parts
-from .spectrum import LaplaceOperator, Spectrum
 
 __all__ = ["AnalysisParameters", "MapQualityWarning", "PoseAnalysis", "analyze_poses"]
 

@@ -38,14 +38,14 @@ from typing import TYPE_CHECKING, Literal, cast
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .io import save_mesh
-from .mesh import Mesh
+from ..mesh.gate import Mesh
+from ..mesh.io import save_mesh
 
 if TYPE_CHECKING:
     from matplotlib.colors import Colormap
     from matplotlib.figure import Figure
 
-    from .analysis import PoseAnalysis
+    from ..pose.analysis import PoseAnalysis
 
 __all__ = [
     "VIEWS",
@@ -777,7 +777,7 @@ def render_analysis(
     list of Path
         The three PNGs, then the PLYs pose by pose (range, parts).
     """
-    from .analysis import PoseAnalysis
+    from ..pose.analysis import PoseAnalysis
 
     if not isinstance(analysis, PoseAnalysis):
         raise TypeError(

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from .mesh import Mesh
-from .spectrum import LaplaceOperator, Spectrum
+from ..mesh.gate import Mesh
+from ..spectral.spectrum import LaplaceOperator, Spectrum
 
 __all__ = ["mean_curvature", "smoothed_mean_curvature", "spectral_lowpass", "vertex_normals"]
 
@@ -93,7 +93,7 @@ def smoothed_mean_curvature(
     k = _curvature_normal(mesh, op)
     n = vertex_normals(mesh)
     if smoothing == "heat":
-        from .spectrum import _Factorization
+        from ..spectral.spectrum import _Factorization
 
         t = heat_time * op.area
         step = _Factorization((sp.diags(op.mass) + t * op.stiffness).tocsr(), "auto")
