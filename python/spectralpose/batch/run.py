@@ -68,6 +68,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from .._files import dumps, file_digest, save_atomic, savez_atomic, write_text_atomic
 from ..errors import SpectralPoseError, check_choice
 
 __all__ = [
@@ -268,15 +269,6 @@ def versions() -> dict[str, str]:
     return out
 
 
-def file_digest(path: str | Path) -> str:
-    """blake2b (128-bit) of a file's bytes, hex."""
-    h = hashlib.blake2b(digest_size=16)
-    with open(path, "rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
 def params_hash(parameters: BatchParameters, digests: Sequence[str], kind: str) -> str:
     """The identity of an item's results: parameters, version and input contents."""
     from .. import __version__
@@ -295,51 +287,6 @@ def params_hash(parameters: BatchParameters, digests: Sequence[str], kind: str) 
 
 def _now() -> str:
     return datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
-
-
-def write_text_atomic(path: Path, text: str) -> Path:
-    """Write ``text`` to a temporary file beside ``path``, fsync it, then rename it over."""
-    tmp = path.with_name(f".{path.name}.{secrets.token_hex(6)}.tmp")
-    try:
-        with open(tmp, "w", encoding="utf-8", newline="\n") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
-        raise
-    return path
-
-
-def _save_atomic(save: Callable[[Path], Path], path: Path) -> Path:
-    """Run a non-atomic ``save(path)`` onto a temporary name (same suffix), then rename it."""
-    tmp = path.with_name(f".{path.stem}.{secrets.token_hex(6)}.tmp{path.suffix}")
-    try:
-        written = save(tmp)
-        os.replace(written, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
-        raise
-    return path
-
-
-def _json_default(o: object) -> object:
-    if isinstance(o, np.integer):
-        return int(o)
-    if isinstance(o, np.floating):
-        return float(o)
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, Path):
-        return str(o)
-    raise TypeError(f"not JSON serializable: {type(o).__name__}")
-
-
-def dumps(doc: object, *, indent: int | None = 2) -> str:
-    return json.dumps(doc, indent=indent, default=_json_default, allow_nan=False)
 
 
 def _finite(x: float) -> float | None:
@@ -855,9 +802,9 @@ def analyze_files(
         except (SpectralPoseError, ValueError) as exc:
             warnings.warn(f"skeleton: not built ({type(exc).__name__}: {exc})", stacklevel=1)
         if skel is not None:
-            _save_atomic(skel.save, out / "skeleton.npz")
+            save_atomic(skel.save, out / "skeleton.npz")
             write_text_atomic(out / "skeleton.json", skel.to_json())
-            _save_atomic(skel.to_obj, out / "skeleton.obj")
+            save_atomic(skel.to_obj, out / "skeleton.obj")
             files["skeleton"] = {
                 "npz": "skeleton.npz",
                 "json": "skeleton.json",
@@ -879,9 +826,9 @@ def analyze_files(
             except (SpectralPoseError, ValueError) as exc:
                 warnings.warn(f"joints: not found ({type(exc).__name__}: {exc})", stacklevel=1)
         if joints is not None:
-            _save_atomic(joints.save, out / "joints.npz")
+            save_atomic(joints.save, out / "joints.npz")
             write_text_atomic(out / "joints.json", joints.to_json())
-            _save_atomic(joints.to_obj, out / "joints.obj")
+            save_atomic(joints.to_obj, out / "joints.obj")
             assert skel is not None
             bones = joints.bone_of_vertex(skel)
 
@@ -889,7 +836,7 @@ def analyze_files(
                 np.save(path, bones)
                 return path
 
-            _save_atomic(save_bones, out / "bones.npy")
+            save_atomic(save_bones, out / "bones.npy")
             files["joints"] = {
                 "npz": "joints.npz",
                 "json": "joints.json",
@@ -1310,8 +1257,9 @@ def _retrieval(
                 if norm == "area":
                     scores = s
             result["scores"] = all_scores
-        np.savez_compressed(
+        savez_atomic(
             out / "shape_dna_distances.npz",
+            compressed=True,
             distances=d,
             names=np.asarray(names, dtype=str),
         )

@@ -24,10 +24,8 @@ so that ``load_mesh(save_mesh(...))`` reproduces the arrays bit for bit.
 
 from __future__ import annotations
 
-import contextlib
 import os
 import re
-import secrets
 import struct
 import warnings
 from collections.abc import Callable
@@ -37,6 +35,7 @@ from typing import Literal
 
 import numpy as np
 
+from .._files import write_bytes_atomic
 from ..errors import InvalidMeshError, MeshFileError, MeshQualityWarning
 from .gate import Mesh
 
@@ -1198,24 +1197,6 @@ def _ply_bytes(mesh: Mesh, colors: np.ndarray | None, *, binary: bool) -> bytes:
     return header + (vertex_text + face_text).encode("ascii")
 
 
-def _write_atomic(path: Path, payload: bytes) -> None:
-    """Write to a temporary file in the target folder, then :func:`os.replace` it."""
-    folder = path.parent
-    tmp = folder / f".{path.name}.{secrets.token_hex(8)}.tmp"
-    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0)
-    fd = os.open(tmp, flags, 0o666)  # mode filtered by the umask, like open()
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(payload)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
-
-
 def save_polyline(path: PathLike, points: np.ndarray, edges: np.ndarray, *, comment: str) -> Path:
     """Write points as OBJ ``v`` lines and edges as ``l`` polyline elements, atomically.
 
@@ -1230,7 +1211,7 @@ def save_polyline(path: PathLike, points: np.ndarray, edges: np.ndarray, *, comm
     lines = [f"# {comment}"]
     lines += [f"v {x:.9g} {y:.9g} {z:.9g}" for x, y, z in np.asarray(points, dtype=float)]
     lines += [f"l {a + 1} {b + 1}" for a, b in np.asarray(edges, dtype=np.int64)]
-    _write_atomic(path, ("\n".join(lines) + "\n").encode("ascii"))
+    write_bytes_atomic(path, ("\n".join(lines) + "\n").encode("ascii"))
     return path
 
 
@@ -1284,4 +1265,4 @@ def save_mesh(
         payload = _off_bytes(mesh, colors)
     else:
         payload = _ply_bytes(mesh, colors, binary=binary)
-    _write_atomic(p, payload)
+    write_bytes_atomic(p, payload)

@@ -18,6 +18,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 from threadpoolctl import threadpool_limits
 
+from .._files import savez_atomic
 from ..errors import MeshQualityWarning, SpectralPoseWarning, check_choice
 from ..mesh.gate import Mesh
 from ..spectral.dna import shape_dna, shape_dna_distance
@@ -240,10 +241,7 @@ class PoseAnalysis:
             "timings": self.timings,
         }
         arrays["meta"] = np.array(json.dumps(meta, sort_keys=True))
-        tmp = path.with_name(path.name + ".tmp.npz")
-        # numpy's stub lets **kwds match allow_pickle: bool
-        np.savez_compressed(tmp, **arrays)  # type: ignore[arg-type]
-        tmp.replace(path)
+        savez_atomic(path, compressed=True, **arrays)
         return path
 
     @classmethod

@@ -32,6 +32,7 @@ import scipy.sparse.linalg as spla
 from scipy.sparse.csgraph import connected_components
 
 from .. import _igl
+from .._files import savez_atomic
 from ..errors import ConvergenceError, InvalidMeshError, SpectrumWarning
 from ..mesh.gate import Mesh
 
@@ -118,9 +119,8 @@ class Spectrum:
         path = Path(path)
         if path.suffix != ".npz":
             path = path.with_suffix(".npz")
-        tmp = path.with_name(path.name + ".tmp.npz")
-        np.savez(
-            tmp,
+        savez_atomic(
+            path,
             eigenvalues=self.eigenvalues,
             eigenvectors=self.eigenvectors,
             mass=self.mass,
@@ -128,7 +128,6 @@ class Spectrum:
             n_zero=np.int64(self.n_zero),
             info=np.array(json.dumps(self.info, sort_keys=True)),
         )
-        tmp.replace(path)
         return path
 
     @classmethod

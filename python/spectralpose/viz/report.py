@@ -19,16 +19,16 @@ so a result folder can be opened from disk, copied or zipped as it is.
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import html
 import os
-import secrets
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from .._files import save_atomic, write_text_atomic
 
 __all__ = ["write_batch_report", "write_figures", "write_item_report"]
 
@@ -48,10 +48,6 @@ CROP_MARGIN_PX = 12
 
 def _e(text: object) -> str:
     return html.escape(str(text), quote=True)
-
-
-def _tmp_png(folder: Path, stem: str) -> Path:
-    return folder / f".{stem}.{secrets.token_hex(4)}.tmp.png"
 
 
 def _replace(src: Path, dst: Path) -> Path:
@@ -128,9 +124,7 @@ def _compose(
             fontsize=12,
         )
         x += col_w[c]
-    tmp = _tmp_png(path.parent, path.stem)
-    fig.savefig(tmp, dpi=100, facecolor="white")
-    return _replace(tmp, path)
+    return save_atomic(lambda tmp: fig.savefig(tmp, dpi=100, facecolor="white"), path)
 
 
 def _crop(image: np.ndarray) -> np.ndarray:
@@ -290,21 +284,20 @@ def write_figures(
         )
         views = []
         for azimuth in (-60.0, 30.0):
-            tmp = _tmp_png(panel_dir, "skeleton")
-            try:
-                draw_skeleton(
-                    mesh_up,
-                    skel_up,
-                    tmp,
-                    joints=joints_up,
-                    elevation=15.0,
-                    azimuth=azimuth,
-                    size=9.0,
+            views.append(
+                save_atomic(
+                    lambda tmp, azimuth=azimuth: draw_skeleton(
+                        mesh_up,
+                        skel_up,
+                        tmp,
+                        joints=joints_up,
+                        elevation=15.0,
+                        azimuth=azimuth,
+                        size=9.0,
+                    ),
+                    panel_dir / f"skeleton_az{int(azimuth)}.png",
                 )
-                views.append(_replace(tmp, panel_dir / f"skeleton_az{int(azimuth)}.png"))
-            finally:
-                with contextlib.suppress(FileNotFoundError):
-                    tmp.unlink()
+            )
         n_j = 0 if joints is None else joints.n_joints
         _compose(
             [views],
@@ -343,8 +336,6 @@ def _fmt(x: object, digits: int = 4) -> str:
 
 
 def _write(path: Path, text: str) -> Path:
-    from ..batch.run import write_text_atomic
-
     return write_text_atomic(path, text)
 
 
