@@ -88,64 +88,6 @@ py::dict contours_dict(const spectralpose::Contours& c) {
   return d;
 }
 
-py::dict iso_contours(const Vertices& vertices, const Faces& faces, const Field& field,
-                      double level) {
-  check_shape(vertices, "vertices");
-  check_shape(faces, "faces");
-  check_field_shape(field);
-  const std::int64_t n = vertices.shape(0), m = faces.shape(0);
-  const double* v = vertices.data();
-  const std::int64_t* f = faces.data();
-  const double* s = field.data();
-  const std::int64_t ns = field.shape(0);
-  spectralpose::Contours c;
-  {
-    py::gil_scoped_release release;
-    spectralpose::check_field(s, ns, n);
-    c = spectralpose::iso_contours(v, n, f, m, s, level);
-  }
-  return contours_dict(c);
-}
-
-py::array_t<double> shrink(const Vertices& vertices, const Faces& faces, const Field& field,
-                           std::int64_t iterations, int threads) {
-  check_shape(vertices, "vertices");
-  check_shape(faces, "faces");
-  check_field_shape(field);
-  const std::int64_t n = vertices.shape(0), m = faces.shape(0);
-  const double* v = vertices.data();
-  const std::int64_t* f = faces.data();
-  const double* s = field.data();
-  const std::int64_t ns = field.shape(0);
-  std::vector<double> out;
-  {
-    py::gil_scoped_release release;
-    spectralpose::check_field(s, ns, n);
-    out = spectralpose::shrink(v, n, f, m, s, iterations, threads);
-  }
-  return to_array(out, 3);
-}
-
-py::dict reeb_dict(const spectralpose::Reeb& r);
-
-py::dict reeb_graph(const Vertices& vertices, const Faces& faces, const Field& field) {
-  check_shape(vertices, "vertices");
-  check_shape(faces, "faces");
-  check_field_shape(field);
-  const std::int64_t n = vertices.shape(0), m = faces.shape(0);
-  const double* v = vertices.data();
-  const std::int64_t* f = faces.data();
-  const double* s = field.data();
-  const std::int64_t ns = field.shape(0);
-  spectralpose::Reeb r;
-  {
-    py::gil_scoped_release release;
-    spectralpose::check_field(s, ns, n);
-    r = spectralpose::reeb_graph(v, n, f, m, s);
-  }
-  return reeb_dict(r);
-}
-
 py::dict reeb_dict(const spectralpose::Reeb& r) {
   std::vector<std::int64_t> arcs(2 * r.arc_lo.size());
   for (std::size_t a = 0; a < r.arc_lo.size(); ++a) {
@@ -261,13 +203,6 @@ PYBIND11_MODULE(_core, m) {
   omlog().disable();
   m.def("topology", &topology, py::arg("vertices"), py::arg("faces"),
         "Topology report of a triangle mesh built as an OpenMesh TriMesh (raw dict).");
-  m.def("iso_contours", &iso_contours, py::arg("vertices"), py::arg("faces"), py::arg("field"),
-        py::arg("level"), "Iso-contour polylines of a per-vertex field at one level (raw dict).");
-  m.def("shrink", &shrink, py::arg("vertices"), py::arg("faces"), py::arg("field"),
-        py::arg("iterations"), py::arg("threads") = 1,
-        "Iso-contour shrinking (paper Section 6.1): (n, 3) positions.");
-  m.def("reeb_graph", &reeb_graph, py::arg("vertices"), py::arg("faces"), py::arg("field"),
-        "Reeb graph of a per-vertex field (raw dict of nodes, arcs, vertex maps).");
   py::class_<HalfedgeMesh>(m, "HalfedgeMesh",
                            "Half-edge arrays of one mesh built once (OpenMesh), reused by the "
                            "skeleton kernels.")

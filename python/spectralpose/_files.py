@@ -20,6 +20,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = [
     "dumps",
@@ -99,7 +100,7 @@ def save_atomic(save: Callable[[Path], object], path: str | Path) -> Path:
     return path
 
 
-def savez_atomic(path: str | Path, *, compressed: bool = False, **arrays: np.ndarray) -> Path:
+def savez_atomic(path: str | Path, *, compressed: bool = False, **arrays: ArrayLike) -> Path:
     """``np.savez`` (or ``np.savez_compressed``) of ``arrays`` to ``path``, atomically."""
     savez = np.savez_compressed if compressed else np.savez
     # numpy's stub lets **kwds match allow_pickle: bool

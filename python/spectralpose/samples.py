@@ -35,6 +35,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import ArrayLike
 
+from ._arrays import readonly
 from .mesh.gate import Mesh, topology_numpy
 
 __all__ = [
@@ -1124,7 +1125,7 @@ class ArticulatedFigure:
         with np.load(path, allow_pickle=False) as data:
             meta = json.loads(str(data["meta"]))
             mesh = Mesh.from_arrays(data["vertices"], data["faces"], name=meta["mesh_name"])
-            arrays = {k: _readonly_copy(data[k]) for k in cls._ARRAYS}
+            arrays = {k: _frozen_copy(data[k]) for k in cls._ARRAYS}
         return cls(
             mesh=mesh,
             kind=meta["kind"],
@@ -1135,10 +1136,8 @@ class ArticulatedFigure:
         )
 
 
-def _readonly_copy(a: np.ndarray) -> np.ndarray:
-    out = np.array(a, copy=True)
-    out.setflags(write=False)
-    return out
+def _frozen_copy(a: np.ndarray) -> np.ndarray:
+    return readonly(np.array(a, copy=True))
 
 
 #: Default figure resolution: grid cells along the longest side of the rest pose.
@@ -1236,15 +1235,15 @@ def articulated_figure(
         kind=str(kind),
         pose_name=pose_name,
         joint_names=names,
-        joint_parent=_readonly_copy(parent.astype(np.int64)),
-        joint_positions=_readonly_copy(joints),
-        rest_joint_positions=_readonly_copy(rest),
-        bone_tails=_readonly_copy(tails),
-        joint_radii=_readonly_copy(radii),
-        angles=_readonly_copy(angles),
-        bone_transforms=_readonly_copy(transforms),
-        bone_of_vertex=_readonly_copy(bone_of_vertex),
-        articulated=_readonly_copy(articulated),
+        joint_parent=_frozen_copy(parent.astype(np.int64)),
+        joint_positions=_frozen_copy(joints),
+        rest_joint_positions=_frozen_copy(rest),
+        bone_tails=_frozen_copy(tails),
+        joint_radii=_frozen_copy(radii),
+        angles=_frozen_copy(angles),
+        bone_transforms=_frozen_copy(transforms),
+        bone_of_vertex=_frozen_copy(bone_of_vertex),
+        articulated=_frozen_copy(articulated),
         band=width,
     )
 

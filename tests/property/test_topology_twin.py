@@ -8,8 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from spectralpose import _core
-from spectralpose._native import topology_native
 from spectralpose.mesh import topology_numpy
+from spectralpose.mesh.topology import topology_native
 from spectralpose.samples import icosphere, torus
 
 BASES = {"sphere": icosphere(2), "torus": torus(12, 8)}

@@ -24,7 +24,9 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
+from .._arrays import readonly
 from ..errors import InvalidMeshError, MeshQualityWarning
+from .topology import Topology, topology_native
 
 __all__ = [
     "Component",
@@ -65,43 +67,6 @@ class MeshProblem:
     argument: str
     code: str
     message: str
-
-
-@dataclass(frozen=True)
-class Topology:
-    """Combinatorial topology of a triangle mesh.
-
-    ``component_genus[c]`` is ``(2 - chi_c - b_c) / 2`` for component ``c`` with Euler
-    characteristic ``chi_c`` and ``b_c`` boundary loops (orientable surfaces); it is only
-    meaningful for manifold components.
-    """
-
-    n_vertices: int
-    n_faces: int
-    n_edges: int
-    n_boundary_edges: int
-    n_boundary_loops: int
-    n_nonmanifold_edges: int
-    n_nonmanifold_vertices: int
-    n_unreferenced_vertices: int
-    n_components: int
-    euler_characteristic: int
-    component_n_faces: tuple[int, ...]
-    component_euler: tuple[int, ...]
-    component_boundary_loops: tuple[int, ...]
-    component_genus: tuple[int, ...]
-    n_rejected_faces: int = 0
-    """Faces the OpenMesh kernel could not attach (always 0 for the NumPy twin)."""
-
-    @property
-    def closed(self) -> bool:
-        """True when the mesh has no boundary edge."""
-        return self.n_boundary_edges == 0
-
-    @property
-    def genus(self) -> int:
-        """Sum of the genera of all components."""
-        return int(sum(self.component_genus))
 
 
 @dataclass(frozen=True)
@@ -534,12 +499,6 @@ def mesh_report(vertices: object, faces: object = None) -> MeshReport:
     return report
 
 
-def _readonly(a: np.ndarray) -> np.ndarray:
-    a = np.ascontiguousarray(a)
-    a.setflags(write=False)
-    return a
-
-
 @dataclass(frozen=True, eq=False)
 class Mesh:
     """A validated triangle mesh. Build it with :meth:`Mesh.from_arrays` or :func:`load_mesh`.
@@ -584,7 +543,7 @@ class Mesh:
             raise InvalidMeshError(head + rest)
         for p in report.warnings:
             warnings.warn(p.message + where, MeshQualityWarning, stacklevel=2)
-        return cls(_readonly(v), _readonly(f), name, report)
+        return cls(readonly(v), readonly(f), name, report)
 
     # --- basic quantities -------------------------------------------------------------------
     @property
@@ -598,7 +557,7 @@ class Mesh:
     @cached_property
     def face_areas(self) -> np.ndarray:
         """(m,) float64 triangle areas."""
-        return _readonly(0.5 * _double_areas(self.vertices, self.faces))
+        return readonly(0.5 * _double_areas(self.vertices, self.faces))
 
     @property
     def area(self) -> float:
@@ -612,8 +571,6 @@ class Mesh:
     @cached_property
     def topology(self) -> Topology:
         """Topology computed by the C++ core on an OpenMesh ``TriMesh``."""
-        from .._native import topology_native
-
         return topology_native(self.vertices, self.faces)
 
     # --- components ---------------------------------------------------------------------------
@@ -669,7 +626,7 @@ class Mesh:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", MeshQualityWarning)  # already reported on the whole
             mesh = Mesh.from_arrays(self.vertices[vertex_index], local, name=self.name)
-        return Component(mesh, _readonly(vertex_index), _readonly(face_index))
+        return Component(mesh, readonly(vertex_index), readonly(face_index))
 
     def with_vertices(self, vertices: np.ndarray) -> Mesh:
         """The same connectivity with new vertex positions (validated again)."""

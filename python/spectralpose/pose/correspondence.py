@@ -231,7 +231,7 @@ def map_orientation(reference_mesh: Mesh, pose_mesh: Mesh, match: np.ndarray) ->
     Intrinsic symmetries (left/right) map a surface onto itself *reversing* orientation, so
     this tells a mirrored map from a direct one without any registration.
     """
-    from .curvature import vertex_normals
+    from ..mesh.geometry import vertex_normals
 
     f = reference_mesh.faces
     y = pose_mesh.vertices[match[f]]  # (m, 3, 3)

@@ -6,20 +6,10 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..mesh.gate import Mesh
-from ..spectral.spectrum import LaplaceOperator, Spectrum
+from ..mesh.geometry import vertex_normals
+from ..spectral.spectrum import Factorization, LaplaceOperator, Spectrum
 
 __all__ = ["mean_curvature", "smoothed_mean_curvature", "spectral_lowpass", "vertex_normals"]
-
-
-def vertex_normals(mesh: Mesh) -> np.ndarray:
-    """Area-weighted vertex normals, (n, 3) float64, unit length (outward for outward faces)."""
-    v, f = mesh.vertices, mesh.faces
-    fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])  # length = 2·area
-    vn = np.zeros_like(v)
-    for j in range(3):
-        np.add.at(vn, f[:, j], fn)
-    norm = np.linalg.norm(vn, axis=1, keepdims=True)
-    return vn / np.where(norm > 0, norm, 1.0)
 
 
 def mean_curvature(mesh: Mesh, *, operator: LaplaceOperator | None = None) -> np.ndarray:
@@ -93,10 +83,8 @@ def smoothed_mean_curvature(
     k = _curvature_normal(mesh, op)
     n = vertex_normals(mesh)
     if smoothing == "heat":
-        from ..spectral.spectrum import _Factorization
-
         t = heat_time * op.area
-        step = _Factorization((sp.diags(op.mass) + t * op.stiffness).tocsr(), "auto")
+        step = Factorization((sp.diags(op.mass) + t * op.stiffness).tocsr(), "auto")
         kn = step.solve(op.mass[:, None] * np.hstack([k, n]))
         k, n = kn[:, :3], kn[:, 3:]
         norm = np.linalg.norm(n, axis=1, keepdims=True)

@@ -54,7 +54,7 @@ def _neighbourhoods(mesh: Mesh, size: int) -> np.ndarray:
     Euclidean nearest neighbours, kept only if their normals agree (> 0) so neighbourhoods do not
     jump across thin gaps (legs touching); rejected slots repeat the vertex itself.
     """
-    from .curvature import vertex_normals
+    from ..mesh.geometry import vertex_normals
 
     tree = cKDTree(mesh.vertices)
     _, idx = tree.query(mesh.vertices, k=min(size, mesh.n_vertices))

@@ -39,10 +39,11 @@ import networkx as nx
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .._arrays import readonly
 from ..errors import MeshQualityWarning, SpectralPoseError
 from ..mesh.gate import Mesh
 from ..spectral.spectrum import Spectrum, laplace_spectrum
-from .isocontour import _readonly, as_field, halfedges_of
+from .isocontour import as_field, halfedges_of
 from .reeb import ReebGraph, reeb_graph
 from .shrink import shrink
 
@@ -252,13 +253,13 @@ class Skeleton:
     def load(cls, path: str | Path) -> Skeleton:
         with np.load(Path(path), allow_pickle=False) as d:
             return cls(
-                _readonly(d["nodes"]),
-                _readonly(d["edges"]),
-                _readonly(d["node_of_vertex"]),
-                _readonly(d["node_kind"]),
-                _readonly(d["node_value"]),
-                _readonly(d["field"]),
-                _readonly(d["shrunk"]),
+                readonly(d["nodes"]),
+                readonly(d["edges"]),
+                readonly(d["node_of_vertex"]),
+                readonly(d["node_kind"]),
+                readonly(d["node_value"]),
+                readonly(d["field"]),
+                readonly(d["shrunk"]),
                 json.loads(str(d["info"])),
             )
 
@@ -670,12 +671,12 @@ def _build(
     }
     log.debug("skeleton: %s", info)
     return Skeleton(
-        nodes=_readonly(nodes),
-        edges=_readonly(e),
-        node_of_vertex=_readonly(node_of_vertex),
-        node_kind=_readonly(kinds.astype("U8")),
-        node_value=_readonly(node_value),
-        field=_readonly(full_field),
-        shrunk=_readonly(full_shrunk),
+        nodes=readonly(nodes),
+        edges=readonly(e),
+        node_of_vertex=readonly(node_of_vertex),
+        node_kind=readonly(kinds.astype("U8")),
+        node_value=readonly(node_value),
+        field=readonly(full_field),
+        shrunk=readonly(full_shrunk),
         info=info,
     )

@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from .._arrays import readonly
 from .._native import halfedge_mesh_native
 from ..mesh.gate import Mesh
 
@@ -40,12 +41,6 @@ def halfedges_of(mesh: Mesh) -> Any:
         he = halfedge_mesh_native(mesh.vertices, mesh.faces)
         _HALFEDGES[mesh] = he
     return he
-
-
-def _readonly(a: np.ndarray) -> np.ndarray:
-    a = np.ascontiguousarray(a)
-    a.setflags(write=False)
-    return a
 
 
 def as_field(mesh: Mesh, field: object, name: str = "field") -> np.ndarray:
@@ -67,7 +62,7 @@ def as_field(mesh: Mesh, field: object, name: str = "field") -> np.ndarray:
             f"{name}: {bad.size} values are NaN or infinite (first at vertex {bad[0]}); pass a "
             "finite field"
         )
-    return _readonly(f.copy())
+    return readonly(f.copy())
 
 
 @dataclass(frozen=True, eq=False)
@@ -198,9 +193,9 @@ def iso_contour_levels(mesh: Mesh, field: object, levels: Sequence[float]) -> li
 def _contours(level: float, raw: dict) -> Contours:
     return Contours(
         level=level,
-        edges=_readonly(raw["edges"]),
-        t=_readonly(raw["t"]),
-        points=_readonly(raw["points"]),
-        offsets=_readonly(raw["offsets"]),
-        closed=_readonly(raw["closed"]),
+        edges=readonly(raw["edges"]),
+        t=readonly(raw["t"]),
+        points=readonly(raw["points"]),
+        offsets=readonly(raw["offsets"]),
+        closed=readonly(raw["closed"]),
     )

@@ -33,8 +33,8 @@ import networkx as nx
 import numpy as np
 import scipy.sparse as sp
 
+from .._arrays import readonly
 from .extract import Skeleton, SkeletonError
-from .isocontour import _readonly
 
 __all__ = [
     "DEFAULT_BEND_WINDOW",
@@ -201,10 +201,10 @@ class Joints:
     def load(cls, path: str | Path) -> Joints:
         with np.load(Path(path), allow_pickle=False) as d:
             return cls(
-                _readonly(d["positions"]),
-                _readonly(d["parent"]),
-                _readonly(d["kind"]),
-                _readonly(d["node"]),
+                readonly(d["positions"]),
+                readonly(d["parent"]),
+                readonly(d["kind"]),
+                readonly(d["node"]),
                 str(d["method"]),
                 str(d["signal"]) if "signal" in d.files else "",
             )
@@ -474,10 +474,10 @@ def detect_joints(
                 parent[index[j]] = index[p]
                 break
     return Joints(
-        positions=_readonly(skel.nodes[order].copy()),
-        parent=_readonly(parent),
-        kind=_readonly(np.array([kinds[j] for j in order], dtype="U16")),
-        node=_readonly(np.array(order, dtype=np.int64)),
+        positions=readonly(skel.nodes[order].copy()),
+        parent=readonly(parent),
+        kind=readonly(np.array([kinds[j] for j in order], dtype="U16")),
+        node=readonly(np.array(order, dtype=np.int64)),
         method=method,
         signal=signal or "",
     )

@@ -16,8 +16,9 @@ from dataclasses import dataclass
 import networkx as nx
 import numpy as np
 
+from .._arrays import readonly
 from ..mesh.gate import Mesh
-from .isocontour import _readonly, as_field, halfedges_of
+from .isocontour import as_field, halfedges_of
 
 __all__ = ["NODE_KINDS", "ReebGraph", "reeb_graph"]
 
@@ -110,11 +111,11 @@ def reeb_graph(mesh: Mesh, field: object) -> ReebGraph:
     kinds = np.array(NODE_KINDS)[np.asarray(raw["node_kind"], dtype=np.int64)]
     return ReebGraph(
         field=f,
-        node_vertex=_readonly(np.asarray(raw["node_vertex"], dtype=np.int64)),
-        node_kind=_readonly(kinds),
-        arcs=_readonly(np.asarray(raw["arcs"], dtype=np.int64).reshape(-1, 2)),
-        arc_of_vertex=_readonly(np.asarray(raw["arc_of_vertex"], dtype=np.int64)),
-        node_of_vertex=_readonly(np.asarray(raw["node_of_vertex"], dtype=np.int64)),
-        node_loops=_readonly(np.asarray(raw["node_loops"], dtype=np.int64)),
+        node_vertex=readonly(np.asarray(raw["node_vertex"], dtype=np.int64)),
+        node_kind=readonly(kinds),
+        arcs=readonly(np.asarray(raw["arcs"], dtype=np.int64).reshape(-1, 2)),
+        arc_of_vertex=readonly(np.asarray(raw["arc_of_vertex"], dtype=np.int64)),
+        node_of_vertex=readonly(np.asarray(raw["node_of_vertex"], dtype=np.int64)),
+        node_loops=readonly(np.asarray(raw["node_loops"], dtype=np.int64)),
         n_pieces=int(raw["n_pieces"]),  # type: ignore[arg-type]
     )

@@ -32,11 +32,12 @@ import scipy.sparse.linalg as spla
 from scipy.sparse.csgraph import connected_components
 
 from .. import _igl
+from .._arrays import readonly
 from .._files import savez_atomic
 from ..errors import ConvergenceError, InvalidMeshError, SpectrumWarning
 from ..mesh.gate import Mesh
 
-__all__ = ["LaplaceOperator", "Spectrum", "laplace_spectrum"]
+__all__ = ["Factorization", "LaplaceOperator", "Spectrum", "laplace_spectrum"]
 
 log = logging.getLogger(__name__)
 
@@ -50,12 +51,6 @@ DEFAULT_TOL = 1e-9
 #: Eigenvalues below this multiple of ``4π / area`` (≈ λ_1 of a sphere of that area, the
 #: smallest non-zero eigenvalue one expects for a connected surface) count as zero.
 ZERO_EIGENVALUE_RTOL = 1e-6
-
-
-def _readonly(a: np.ndarray) -> np.ndarray:
-    a = np.ascontiguousarray(a)
-    a.setflags(write=False)
-    return a
 
 
 def canonical_signs(vectors: np.ndarray) -> np.ndarray:
@@ -134,16 +129,16 @@ class Spectrum:
     def load(cls, path: str | Path) -> Spectrum:
         with np.load(Path(path), allow_pickle=False) as d:
             return cls(
-                _readonly(d["eigenvalues"]),
-                _readonly(d["eigenvectors"]),
-                _readonly(d["mass"]),
+                readonly(d["eigenvalues"]),
+                readonly(d["eigenvectors"]),
+                readonly(d["mass"]),
                 float(d["area"]),
                 int(d["n_zero"]),
                 json.loads(str(d["info"])),
             )
 
 
-class _Factorization:
+class Factorization:
     """Sparse symmetric positive-definite factorization with a multi-right-hand-side solve."""
 
     def __init__(self, a: sp.csr_matrix, backend: Backend) -> None:
@@ -231,7 +226,7 @@ class LaplaceOperator:
         self.area = float(self.mass.sum())
         self.sigma = -0.01 * 4.0 * np.pi / self.area
         self._backend: Backend = backend
-        self._factor: _Factorization | None = None
+        self._factor: Factorization | None = None
         self.timings = {"assemble": time.perf_counter() - t0}
 
     @property
@@ -251,10 +246,10 @@ class LaplaceOperator:
         z /= np.linalg.norm(z, axis=0)
         return z
 
-    def _factorization(self) -> _Factorization:
+    def _factorization(self) -> Factorization:
         if self._factor is None:
             t0 = time.perf_counter()
-            self._factor = _Factorization(self.shifted, self._backend)
+            self._factor = Factorization(self.shifted, self._backend)
             self.timings["factorize"] = time.perf_counter() - t0
         return self._factor
 
@@ -376,9 +371,9 @@ class LaplaceOperator:
             **stats,
         }
         return Spectrum(
-            _readonly(lam),
-            _readonly(x),
-            _readonly(self.mass.copy()),
+            readonly(lam),
+            readonly(x),
+            readonly(self.mass.copy()),
             self.area,
             n_zero,
             info,

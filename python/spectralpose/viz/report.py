@@ -282,22 +282,22 @@ def write_figures(
             if joints is None
             else dataclasses.replace(joints, positions=_rolled(joints.positions, vert))
         )
-        views = []
-        for azimuth in (-60.0, 30.0):
-            views.append(
-                save_atomic(
-                    lambda tmp, azimuth=azimuth: draw_skeleton(
-                        mesh_up,
-                        skel_up,
-                        tmp,
-                        joints=joints_up,
-                        elevation=15.0,
-                        azimuth=azimuth,
-                        size=9.0,
-                    ),
-                    panel_dir / f"skeleton_az{int(azimuth)}.png",
+
+        def view(azimuth: float) -> Path:
+            def draw(tmp: Path) -> Path:
+                return draw_skeleton(
+                    mesh_up,
+                    skel_up,
+                    tmp,
+                    joints=joints_up,
+                    elevation=15.0,
+                    azimuth=azimuth,
+                    size=9.0,
                 )
-            )
+
+            return save_atomic(draw, panel_dir / f"skeleton_az{int(azimuth)}.png")
+
+        views: list[Path | None] = [view(azimuth) for azimuth in (-60.0, 30.0)]
         n_j = 0 if joints is None else joints.n_joints
         _compose(
             [views],
