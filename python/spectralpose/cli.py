@@ -26,10 +26,9 @@ import numpy as np
 from . import __version__
 from .errors import SpectralPoseError
 from .mesh.gate import Mesh
-from .spectral.dna import retrieval_scores, shape_dna, shape_dna_distances
+from .mesh.io import SUPPORTED_EXTENSIONS as MESH_SUFFIXES
+from .spectral.dna import shape_dna, shape_dna_distances
 from .spectral.spectrum import laplace_spectrum
-
-MESH_SUFFIXES = (".obj", ".off", ".ply")
 
 
 @dataclass
@@ -62,20 +61,6 @@ def _collect(paths: Sequence[str]) -> list[tuple[Path, str | None]]:
         else:
             out.append((p, None))
     return out
-
-
-def _read_labels(path: Path) -> dict[str, str]:
-    labels: dict[str, str] = {}
-    with path.open(newline="") as fh:
-        for row in csv.reader(fh, delimiter="\t"):
-            if not row or row[0].startswith("#"):
-                continue
-            if len(row) < 2:
-                raise ValueError(f"{path}: expected 'path<TAB>label' rows (got {row!r})")
-            if row[0].lower() in ("path", "file") and row[1].lower() in ("label", "class"):
-                continue
-            labels[row[0]] = row[1]
-    return labels
 
 
 def _label_for(path: Path, labels: dict[str, str], tsv: Path) -> str | None:
@@ -120,7 +105,9 @@ def _cmd_dna(args: argparse.Namespace) -> int:
         return 2
     labels: dict[str, str] = {}
     if args.labels:
-        labels = _read_labels(Path(args.labels))
+        from .batch.items import read_label_tsv
+
+        labels = read_label_tsv(Path(args.labels))
     from .mesh.io import load_mesh
 
     items: list[_Item] = []
@@ -164,12 +151,15 @@ def _cmd_dna(args: argparse.Namespace) -> int:
                     [it.name, it.label or "", it.n_vertices]
                     + [f"{v:.12g}" for v in it.dna[args.normalization]]
                 )
-    labelled = [it for it in items if it.label is not None]
-    if len(labelled) >= 2 and len({it.label for it in labelled}) >= 2:
+    from .batch.evaluation import retrieval_by_normalization
+
+    by_norm = retrieval_by_normalization(
+        {norm: np.stack([it.dna[norm] for it in items]) for norm in ("lambda1", "area")},
+        [it.label for it in items],
+    )
+    if by_norm is not None:
         print("\nLeave-one-out retrieval")
-        for norm in ("lambda1", "area"):
-            dd = shape_dna_distances(np.stack([it.dna[norm] for it in labelled]))
-            s = retrieval_scores(dd, [it.label for it in labelled])
+        for norm, s in by_norm.items():
             print(
                 f"  {norm:<8} NN {s.nearest_neighbor:.3f}  first tier {s.first_tier:.3f}  "
                 f"second tier {s.second_tier:.3f}  ({s.n_items} shapes)"
@@ -209,7 +199,7 @@ def _progress_bar(total: int, *, quiet: bool, unit: str):
 
 
 def _parameters(args: argparse.Namespace):
-    from .batch.run import BatchParameters
+    from .pipeline import BatchParameters
 
     try:
         return BatchParameters(
@@ -266,7 +256,7 @@ def _print_analysis(doc: dict, out_dir: Path) -> None:
 
 
 def _run_analysis(paths: list[str], out_dir: Path, args: argparse.Namespace, params) -> dict:
-    from .batch.run import analyze_files, analyze_steps
+    from .pipeline import analyze_files, analyze_steps
 
     steps = analyze_steps(len(paths), figures=params.figures)
     bar = _progress_bar(len(steps), quiet=args.quiet, unit="step")
@@ -306,13 +296,13 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
 
 
 def _json(doc: dict) -> str:
-    from .batch.run import dumps
+    from ._files import dumps
 
     return dumps(doc, indent=None)
 
 
 def _cmd_batch(args: argparse.Namespace) -> int:
-    from .batch.run import run_batch
+    from .batch import run_batch
 
     if not Path(args.folder).is_dir():
         raise _UsageError(f"DIR: not a folder ({args.folder!r})")
@@ -384,8 +374,8 @@ def _cmd_batch(args: argparse.Namespace) -> int:
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    from .batch.run import BatchParameters
     from .mesh.io import save_mesh
+    from .pipeline import BatchParameters
     from .samples import figure_poses
 
     out = Path(args.output)
