@@ -24,9 +24,9 @@ class BatchParameters:
     n_dna : int
         Shape-DNA length (λ_0 included).
     k_smooth : int or None
-        Curvature low-pass of :func:`~spectralpose.analysis.analyze_poses` (paper: 130).
+        Curvature low-pass of :func:`~spectralpose.pose.analysis.analyze_poses` (paper: 130).
     curvature_smoothing : {"heat", "scalar"}
-        How :func:`~spectralpose.analysis.analyze_poses` smooths the mean curvature.
+        How :func:`~spectralpose.pose.analysis.analyze_poses` smooths the mean curvature.
     signal : {"curvature_range", "rigidity_residual"}
         The articulation signal that classifies the vertices.
     reference : int

@@ -193,7 +193,7 @@ def analyze_files(
 
     Two or more files: spectra and Shape-DNA of every pose, :func:`analyze_poses` (rigidity
     map, parts), the skeleton of the reference pose and its joints (peaks of the skeleton's
-    bending across the poses, :func:`~spectralpose.joints.skeleton_bending`). One file: its
+    bending across the poses, :func:`~spectralpose.skeleton.joints.skeleton_bending`). One file: its
     spectrum, Shape-DNA and skeleton (joints from the skeleton alone). Pictures, coloured PLYs
     and ``index.html`` follow unless ``parameters.figures`` is False. ``result.json`` is
     written last.

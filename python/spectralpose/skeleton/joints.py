@@ -256,7 +256,7 @@ def skeleton_bending(
         Skeleton of the reference pose.
     positions : sequence of (n, 3) array_like
         The skeleton mesh's vertices in the reference pose first, then where they lie in each
-        other pose (:meth:`~spectralpose.analysis.PoseAnalysis.matched_positions`, the reference
+        other pose (:meth:`~spectralpose.pose.analysis.PoseAnalysis.matched_positions`, the reference
         pose first).
     window : float
         The chords at a node run to the nodes this far (a fraction of the skeleton's

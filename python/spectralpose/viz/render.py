@@ -354,7 +354,7 @@ def save_colored_ply(path: str | Path, mesh: Mesh, values_or_colors: np.ndarray)
     if p.suffix.lower() != ".ply":
         raise ValueError(
             f"path: a coloured mesh is written as PLY (got suffix {p.suffix!r} in {str(p)!r}); "
-            "name the file *.ply, or use spectralpose.io.save_mesh for OBJ/OFF"
+            "name the file *.ply, or use spectralpose.save_mesh for OBJ/OFF"
         )
     arr = np.asarray(values_or_colors)
     colors = (
@@ -755,7 +755,7 @@ def render_analysis(
     up: UpAxis = "z",
     size: int = 320,
 ) -> list[Path]:
-    """Write the pictures and coloured meshes of a :class:`~spectralpose.analysis.PoseAnalysis`.
+    """Write the pictures and coloured meshes of a :class:`~spectralpose.pose.analysis.PoseAnalysis`.
 
     On the reference pose (paper Figs. 4 and 8): ``curvature.png`` (three rows: minimum,
     maximum and range of the mean curvature over the poses, each equalized),
@@ -782,7 +782,7 @@ def render_analysis(
     if not isinstance(analysis, PoseAnalysis):
         raise TypeError(
             f"analysis: expected a PoseAnalysis (got {type(analysis).__name__}); run "
-            "spectralpose.analysis.analyze_poses or PoseAnalysis.load first"
+            "spectralpose.analyze_poses or PoseAnalysis.load first"
         )
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)

@@ -8,7 +8,7 @@ Pictures (paper figures in brackets), all PNG, in ``figures/``:
   correspondence (``Σ m φ_ref · φ_pose∘match > 0``); a single file shows its canonical sign.
   Colours are linear and symmetric about 0 (``±max|φ|``), blue negative, red positive.
 * ``curvature.png`` [Fig. 4], ``rigidity_residual.png``, ``parts.png`` [Fig. 8]: from
-  :func:`spectralpose.render.render_analysis` on the reference pose; ``parts_poses.png``: the
+  :func:`spectralpose.viz.render.render_analysis` on the reference pose; ``parts_poses.png``: the
   parts carried to every pose.
 * ``skeleton.png`` [Figs. 7 and 9]: the skeleton (red; ends blue, branch points black) and the
   joints (green) inside the translucent reference mesh, two views.
@@ -235,7 +235,7 @@ def write_figures(
             for j in idx:
                 figures[f"panel_{names[p]}_phi{j}"] = f"figures/panels/{names[p]}_phi{j}.png"
 
-    # Figs. 4 and 8, and the coloured PLYs, through spectralpose.render
+    # Figs. 4 and 8, and the coloured PLYs, through spectralpose.viz.render
     if analysis is not None:
         mesh_dir = out / "meshes"
         mesh_dir.mkdir(exist_ok=True)
