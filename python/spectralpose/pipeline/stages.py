@@ -503,9 +503,9 @@ def skeleton_stage(mesh: Mesh, spectrum: Spectrum) -> Skeleton | None:
 
 def save_skeleton(out: Path, skel: Skeleton) -> tuple[dict[str, str], dict[str, Any]]:
     """``skeleton.npz`` / ``.json`` / ``.obj``; their paths and the skeleton's summary."""
-    save_atomic(skel.save, out / "skeleton.npz")
+    skel.save(out / "skeleton.npz")
     write_text_atomic(out / "skeleton.json", skel.to_json())
-    save_atomic(skel.to_obj, out / "skeleton.obj")
+    skel.to_obj(out / "skeleton.obj")
     files = {"npz": "skeleton.npz", "json": "skeleton.json", "obj": "skeleton.obj"}
     summary = {
         "n_nodes": skel.n_nodes,
@@ -532,9 +532,9 @@ def joints_stage(skel: Skeleton | None, analysis: Any) -> Joints | None:
 
 def save_joints(out: Path, joints: Joints, skel: Skeleton) -> tuple[dict[str, str], dict[str, Any]]:
     """``joints.npz`` / ``.json`` / ``.obj`` and ``bones.npy``; their paths and the summary."""
-    save_atomic(joints.save, out / "joints.npz")
+    joints.save(out / "joints.npz")
     write_text_atomic(out / "joints.json", joints.to_json())
-    save_atomic(joints.to_obj, out / "joints.obj")
+    joints.to_obj(out / "joints.obj")
     bones = joints.bone_of_vertex(skel)
     save_atomic(lambda path: np.save(path, bones), out / "bones.npy")
     files = {"npz": "joints.npz", "json": "joints.json", "obj": "joints.obj", "bones": "bones.npy"}

@@ -40,6 +40,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .._arrays import readonly
+from .._files import savez_atomic
 from ..errors import MeshQualityWarning, SpectralPoseError
 from ..mesh.gate import Mesh
 from ..spectral.spectrum import Spectrum, laplace_spectrum
@@ -236,7 +237,7 @@ class Skeleton:
         path = Path(path)
         if path.suffix != ".npz":
             path = path.with_suffix(".npz")
-        np.savez(
+        savez_atomic(
             path,
             nodes=self.nodes,
             edges=self.edges,

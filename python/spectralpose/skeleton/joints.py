@@ -34,6 +34,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .._arrays import readonly
+from .._files import savez_atomic
 from .extract import Skeleton, SkeletonError
 
 __all__ = [
@@ -186,7 +187,7 @@ class Joints:
         path = Path(path)
         if path.suffix != ".npz":
             path = path.with_suffix(".npz")
-        np.savez(
+        savez_atomic(
             path,
             positions=self.positions,
             parent=self.parent,
@@ -256,8 +257,8 @@ def skeleton_bending(
         Skeleton of the reference pose.
     positions : sequence of (n, 3) array_like
         The skeleton mesh's vertices in the reference pose first, then where they lie in each
-        other pose (:meth:`~spectralpose.pose.analysis.PoseAnalysis.matched_positions`, the reference
-        pose first).
+        other pose (:meth:`~spectralpose.pose.analysis.PoseAnalysis.matched_positions`, the
+        reference pose first).
     window : float
         The chords at a node run to the nodes this far (a fraction of the skeleton's
         bounding-box diagonal) along the skeleton on either side, or to the nearer branch point

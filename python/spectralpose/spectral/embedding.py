@@ -1,9 +1,9 @@
 """Spectral embeddings of a mesh (paper Section 4).
 
 ``spectral_embedding`` is Eq. (8): ``G_S(p) = (φ_1(p)/√λ_1, φ_2(p)/√λ_2, …)`` with the Eq. (9)
-normalization ``⟨φ_i, φ_i⟩_M = 1`` (what :class:`~spectralpose.spectral.spectrum.Spectrum` holds). Since
-``φ`` scales as ``1/s`` and ``√λ`` as ``1/s`` when a surface is scaled by ``s``, the embedding is
-scale invariant: the per-pose scale normalization is built in. The absolute version, Eq. (10),
+normalization ``⟨φ_i, φ_i⟩_M = 1`` (what :class:`~spectralpose.spectral.spectrum.Spectrum` holds).
+Since ``φ`` scales as ``1/s`` and ``√λ`` as ``1/s`` when a surface is scaled by ``s``, the embedding
+is scale invariant: the per-pose scale normalization is built in. The absolute version, Eq. (10),
 takes ``|φ_i|`` to be blind to sign flips.
 
 ``unit_area_basis`` returns eigenvectors scaled to a unit-area surface (``φ · √area``), the basis in

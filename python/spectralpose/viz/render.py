@@ -755,7 +755,8 @@ def render_analysis(
     up: UpAxis = "z",
     size: int = 320,
 ) -> list[Path]:
-    """Write the pictures and coloured meshes of a :class:`~spectralpose.pose.analysis.PoseAnalysis`.
+    """Write the pictures and coloured meshes of a
+    :class:`~spectralpose.pose.analysis.PoseAnalysis`.
 
     On the reference pose (paper Figs. 4 and 8): ``curvature.png`` (three rows: minimum,
     maximum and range of the mean curvature over the poses, each equalized),
