@@ -29,7 +29,7 @@ if other:  # bypass the editable install's finder so that the other copy is impo
 import spectralpose
 assert spectralpose.__file__.startswith(other or {here!r}), spectralpose.__file__
 from bench_pose_analysis import horse_meshes
-from spectralpose.pose.analysis import analyze_poses
+from spectralpose import analyze_poses  # the public name: 0.2 trees have no pose/
 m = horse_meshes()
 t = time.perf_counter()
 a = analyze_poses(m, jobs=2, k_smooth=130)
