@@ -1,4 +1,11 @@
-"""Shared fixtures: the real-data root and hypothesis profiles."""
+"""Shared fixtures: the real-data root, hypothesis profiles, and the test tiers.
+
+Tiers (one folder each; every test gets its folder's marker, so ``-m unit`` works too):
+``unit`` (pure and fast, in-process), ``property`` (hypothesis: C++ kernels against their
+NumPy twins; its own tier so the sanitizer build runs it alone), ``integration`` (CLI
+subprocesses, the demo, Dask clusters, kill and resume, the README's quickstart),
+``realdata`` (meshes from ``SPECTRALPOSE_DATA``). ``scripts/test unit`` runs one tier.
+"""
 
 from __future__ import annotations
 
@@ -32,6 +39,23 @@ def require_data(*relative: str) -> Path:
             pytest.fail(f"real data not found: {what}; set SPECTRALPOSE_DATA", pytrace=False)
         pytest.skip(f"real data not found: {what}")
     return root
+
+
+TIERS = ("unit", "property", "integration", "realdata")
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Mark each test with its tier (its folder under tests/); a test outside one fails."""
+    tests = REPO / "tests"
+    for item in items:
+        parts = item.path.resolve().relative_to(tests).parts
+        tier = parts[0] if len(parts) > 1 else None
+        if tier not in TIERS:
+            raise pytest.UsageError(
+                f"{item.nodeid}: a test outside the tiers (tests/{{{','.join(TIERS)}}}/); "
+                "move it into one"
+            )
+        item.add_marker(getattr(pytest.mark, tier))
 
 
 @pytest.fixture

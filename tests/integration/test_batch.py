@@ -1,35 +1,26 @@
-"""Batch runs: grouping, bad files failing alone, atomic item folders, resume after SIGKILL, and
-the same results on a Dask LocalCluster."""
+"""Batch runs: bad files failing alone, atomic item folders, resume after SIGKILL, and the same
+results on a Dask LocalCluster (grouping and parameters: tests/unit/test_batch_items.py)."""
 
 from __future__ import annotations
 
 import json
 import os
 import signal
+import socket
 import subprocess
 import sys
-import time
 import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from spectralpose.batch import (
-    BatchError,
-    BatchParameters,
-    collect_items,
-    params_hash,
-    rand_index,
-    run_batch,
-)
+from spectralpose.batch import run_batch
+from spectralpose.batch.run import KILL_AFTER_ENV
 from spectralpose.mesh.io import save_mesh
 from spectralpose.pose.analysis import PoseAnalysis
-from spectralpose.samples import capsule, icosphere, torus
-
-#: Small spectra keep every item well under a second (meshes of 160-600 vertices).
-FAST = BatchParameters(k=20, n_dna=8, k_smooth=10)
-FAST_ARGS = ["--k", "20", "--n-dna", "8", "--k-smooth", "10"]
+from spectralpose.samples import capsule, torus
+from tests.unit.test_batch_items import FAST, FAST_ARGS, good_meshes
 
 
 def run_cli(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
@@ -39,21 +30,6 @@ def run_cli(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
         text=True,
         timeout=timeout,
     )
-
-
-def good_meshes(folder: Path) -> list[str]:
-    """Two labelled classes of small closed meshes, one sub-folder each."""
-    shapes = {
-        "sphere": [icosphere(2), icosphere(3), icosphere(2, radius=2.0)],
-        "torus": [torus(24, 12), torus(30, 14), torus(28, 12, major=2.0, minor=0.7)],
-    }
-    names = []
-    for label, meshes in shapes.items():
-        (folder / label).mkdir(parents=True, exist_ok=True)
-        for i, m in enumerate(meshes):
-            save_mesh(folder / label / f"{label}{i}.off", m)
-            names.append(f"{label}_{label}{i}")
-    return names
 
 
 def bad_meshes(folder: Path) -> dict[str, str]:
@@ -102,95 +78,6 @@ def assert_same_results(out_a: Path, out_b: Path, items: list[str]) -> None:
         assert sa == sb, item
         for rel in [*da["files"]["spectra"], "skeleton.npz", "joints.npz"]:
             assert npz_equal(a / rel, b / rel), (item, rel)
-
-
-# --- grouping -------------------------------------------------------------------------------------
-def test_collect_items_groupings(tmp_path):
-    good_meshes(tmp_path)
-    alone = collect_items(tmp_path)
-    assert [it.id for it in alone] == [f"sphere_sphere{i}" for i in range(3)] + [
-        f"torus_torus{i}" for i in range(3)
-    ]
-    assert all(it.kind == "single" for it in alone)
-    assert [it.label for it in alone] == ["sphere"] * 3 + ["torus"] * 3  # sub-folders label
-
-    by_folder = collect_items(tmp_path, group_by="folder")
-    assert [(it.id, it.kind, len(it.paths)) for it in by_folder] == [
-        ("sphere", "model", 3),
-        ("torus", "model", 3),
-    ]
-    by_pattern = collect_items(tmp_path, group_by=r"pattern:(?P<model>[a-z]+)[02]\.off$")
-    assert [(it.id, len(it.paths)) for it in by_pattern] == [("sphere", 2), ("torus", 2)]
-
-    tsv = tmp_path / "groups.tsv"
-    tsv.write_text("path\tlabel\nsphere/sphere0.off\tround\nsphere1.off\tround\ntorus0\tring\n")
-    ignored: list[str] = []
-    by_tsv = collect_items(tmp_path, group_by=f"tsv:{tsv}", on_ignored=ignored.append)
-    assert [(it.id, len(it.paths)) for it in by_tsv] == [("ring", 1), ("round", 2)]
-    assert len(ignored) == 3 and all("not listed" in m for m in ignored)
-
-
-def test_collect_items_shrec07_classes_and_segmentations(tmp_path):
-    off = tmp_path / "off"
-    off.mkdir()
-    for n in (1, 2, 21, 40, 41):
-        save_mesh(off / f"{n}.off", icosphere(1))
-    save_mesh(off / "notes.off", icosphere(1))
-    (tmp_path / "seg" / "1").mkdir(parents=True)
-    for k in (0, 1):
-        (tmp_path / "seg" / "1" / f"1_{k}.seg").write_text("0\n" * 80)
-    ignored: list[str] = []
-    items = collect_items(off, group_by="shrec07", on_ignored=ignored.append)
-    assert [(it.id, [Path(p).name for p in it.paths]) for it in items] == [
-        ("class01", ["1.off", "2.off"]),
-        ("class02", ["21.off", "40.off"]),
-        ("class03", ["41.off"]),
-    ]
-    assert [len(s) for s in items[0].segmentations] == [2, 0]
-    assert ignored == ["notes.off: not a SHREC07 'N.off' file; ignored"]
-
-
-def test_collect_items_errors(tmp_path):
-    with pytest.raises(BatchError, match="DIR: not a folder"):
-        collect_items(tmp_path / "missing")
-    with pytest.raises(BatchError, match="DIR: no mesh files"):
-        collect_items(tmp_path)
-    save_mesh(tmp_path / "a.off", icosphere(1))
-    with pytest.raises(BatchError, match="unknown grouping 'colour'"):
-        collect_items(tmp_path, group_by="colour")
-    with pytest.raises(BatchError, match="bad regular expression"):
-        collect_items(tmp_path, group_by="pattern:(")
-    with pytest.raises(BatchError, match="needs a capture group"):
-        collect_items(tmp_path, group_by="pattern:a")
-    with pytest.raises(BatchError, match="--jobs: must be at least 1"):
-        run_batch(tmp_path, tmp_path / "out", jobs=0)
-
-
-def test_rand_index():
-    a = np.array([0, 0, 1, 1, 2])
-    assert rand_index(a, a) == 1.0
-    assert rand_index(a, a + 7) == 1.0  # label names do not matter
-    assert rand_index(a, np.zeros(5)) == pytest.approx(1 - 8 / 10)  # 8 of 10 pairs disagree
-
-
-def test_params_hash_depends_on_parameters_and_inputs():
-    h = params_hash(FAST, ["abc"], "single")
-    assert h == params_hash(BatchParameters(k=20, n_dna=8, k_smooth=10), ["abc"], "single")
-    assert h != params_hash(BatchParameters(k=21, n_dna=8, k_smooth=10), ["abc"], "single")
-    assert h != params_hash(FAST, ["abd"], "single")
-
-
-def test_parameters_validation():
-    with pytest.raises(ValueError, match="k: must be at least n_dna"):
-        BatchParameters(k=5, n_dna=10)
-    with pytest.raises(ValueError, match="n_dna: needs at least 2"):
-        BatchParameters(n_dna=1)
-    with pytest.raises(ValueError, match="up: unknown axis"):
-        BatchParameters(up="w")  # type: ignore[arg-type]
-    with pytest.raises(ValueError, match=r"curvature_smoothing: unknown 'gauss'; use 'heat' or"):
-        BatchParameters(curvature_smoothing="gauss")  # type: ignore[arg-type]
-    with pytest.raises(ValueError, match="signal: unknown"):
-        BatchParameters(signal="range")  # type: ignore[arg-type]
 
 
 # --- bad files fail alone ----------------------------------------------------------------------
@@ -308,6 +195,9 @@ def complete_items(out: Path) -> dict[str, float]:
 
 
 def test_resume_after_sigkill(tmp_path):
+    """The batch dies by SIGKILL right after its 2nd item's summary line is on disk (the
+    KILL_AFTER_ENV hook, in the process that runs the items: jobs 1); --resume then computes
+    only the rest and the results equal a clean run's."""
     inp = tmp_path / "in"
     names = good_meshes(inp)
     (inp / "capsule").mkdir()
@@ -325,21 +215,18 @@ def test_resume_after_sigkill(tmp_path):
         "--quiet",
         *FAST_ARGS,
     ]
-    proc = subprocess.Popen(
-        cmd, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    proc = subprocess.run(
+        cmd,
+        env={**os.environ, KILL_AFTER_ENV: "2"},
+        capture_output=True,
+        timeout=300,
+        start_new_session=True,
     )
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and proc.poll() is None:
-        if len(complete_items(out)) >= 2:
-            break
-        time.sleep(0.01)
-    os.killpg(proc.pid, signal.SIGKILL)  # the whole process group, as a scheduler would
-    proc.wait(timeout=30)
-    assert proc.returncode == -signal.SIGKILL, "the batch finished before it could be killed"
+    assert proc.returncode == -signal.SIGKILL, proc.stderr
     before = complete_items(out)
-    assert 2 <= len(before) < len(names)
-    killed_summary = (out / "summary.jsonl").read_text().splitlines()
-    assert len(killed_summary) >= len(before) - 1  # lines of finished items survived the kill
+    assert len(before) == 2
+    killed_summary = [json.loads(line) for line in (out / "summary.jsonl").read_text().splitlines()]
+    assert {r["item"] for r in killed_summary} == set(before)  # the lines survived the kill
 
     resumed = run_cli("batch", str(inp), "-o", str(out), "--resume", "--quiet", *FAST_ARGS)
     assert resumed.returncode == 0, resumed.stderr
@@ -414,18 +301,17 @@ def test_dask_localcluster_matches_local_run(tmp_path):
         assert proc.returncode == 0, proc.stderr
         doc = json.loads(proc.stdout)
         assert doc["scheduler"] == address and doc["n_ok"] == len(names)
+        # every item ran in one of the cluster's worker processes (host:pid of the process
+        # that ran it), not in the CLI process nor anywhere else
+        with distributed.Client(address, timeout="20s") as client:
+            pids = set(client.run(os.getpid).values())
+        assert len(pids) == 2
+        host = socket.gethostname()
         workers = {r["worker"] for r in records(remote).values()}
-        assert all(w and w.split(":")[0] for w in workers)
+        assert workers and workers <= {f"{host}:{pid}" for pid in pids}, (workers, pids)
         assert_same_results(local, remote, names)
         assert (local / "shape_dna.csv").read_text() == (remote / "shape_dna.csv").read_text()
     finally:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             cluster.close()
-
-
-def test_scheduler_without_dask_is_a_clear_error(tmp_path, monkeypatch):
-    good_meshes(tmp_path / "in")
-    monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed → ImportError
-    with pytest.raises(BatchError, match=r"needs dask.distributed.*spectralpose\[dask\]"):
-        run_batch(tmp_path / "in", tmp_path / "out", scheduler="dask-local", parameters=FAST)

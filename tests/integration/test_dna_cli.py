@@ -1,76 +1,30 @@
-"""Shape-DNA functions, the `spectralpose` command line and the README quickstart."""
+"""The `spectralpose dna` and `demo` commands, and the README quickstart run as it stands
+(Shape-DNA functions: tests/unit/test_dna.py)."""
 
 from __future__ import annotations
 
+import contextlib
+import io
 import re
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from spectralpose import (
-    Mesh,
     laplace_spectrum,
-    retrieval_scores,
     shape_dna,
     shape_dna_distance,
-    shape_dna_distances,
 )
 from spectralpose.mesh.io import save_mesh
 from spectralpose.samples import icosphere, torus
 
 REPO = Path(__file__).resolve().parents[2]
 
-
-@pytest.fixture(scope="module")
-def torus_spectrum():
-    return laplace_spectrum(torus(40, 20), 12)
-
-
-def test_shape_dna_forms(torus_spectrum):
-    d = shape_dna(torus_spectrum, 10)
-    assert d.shape == (10,) and d[0] == 0.0 and d[1] == 1.0
-    assert np.all(np.diff(d) >= 0)
-    a = shape_dna(torus_spectrum, 10, normalization="area")
-    np.testing.assert_allclose(a, torus_spectrum.eigenvalues[:10] * torus_spectrum.area)
-    assert a[0] == 0.0
-
-
-def test_area_form_is_scale_invariant(torus_spectrum):
-    big = torus(40, 20, major=3.0, minor=1.05)  # the same torus scaled by 3
-    b = shape_dna(laplace_spectrum(big, 12), 10, normalization="area")
-    a = shape_dna(torus_spectrum, 10, normalization="area")
-    np.testing.assert_allclose(b, a, rtol=1e-8, atol=1e-9)
-
-
-def test_shape_dna_errors(torus_spectrum):
-    with pytest.raises(ValueError, match="has 12"):
-        shape_dna(torus_spectrum, 20)
-    with pytest.raises(ValueError, match="positive int"):
-        shape_dna(torus_spectrum, 0)
-    with pytest.raises(ValueError, match="normalization: unknown"):
-        shape_dna(torus_spectrum, 5, normalization="max")  # type: ignore[arg-type]
-    with pytest.raises(ValueError, match="equal length"):
-        shape_dna_distance(np.zeros(3), np.zeros(4))
-
-
-def test_distance_is_a_metric():
-    rng = np.random.default_rng(0)
-    x = np.sort(rng.random((6, 8)), axis=1)
-    d = shape_dna_distances(x)
-    assert np.all(np.diag(d) == 0) and np.allclose(d, d.T)
-    assert d[0, 1] == pytest.approx(shape_dna_distance(x[0], x[1]))
-    assert np.all(d[:, :, None] <= d[:, None, :] + d.T[None, :, :] + 1e-12)  # triangle
-
-
-def test_retrieval_scores_toy():
-    d = np.array([[0, 1, 5, 5], [1, 0, 5, 5], [5, 5, 0, 1], [5, 5, 1, 0]], dtype=float)
-    s = retrieval_scores(d, ["a", "a", "b", "b"])
-    assert (s.nearest_neighbor, s.first_tier, s.second_tier) == (1.0, 1.0, 1.0)
-    s = retrieval_scores(d, ["a", "b", "a", "b"])
-    assert s.nearest_neighbor == 0.0
+#: Recall minus false-positive rate of the quickstart's articulated map against the figure's
+#: true articulated bands: measured 0.30 (0.51 - 0.21), floor a third under it.
+QUICKSTART_ARTICULATED_MARGIN = 0.2
 
 
 def run_cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
@@ -120,10 +74,39 @@ def test_cli_demo(tmp_path):
     assert (tmp_path / "out" / "report" / "index.html").is_file()
 
 
-def test_readme_quickstart_runs():
+def test_readme_quickstart_runs_and_its_values_hold():
+    """The README's Python block, run as it stands; its results checked against what the
+    procedural figure is (a closed genus-0 quadruped whose skeleton has one end per limb
+    extremity, and known articulated bands)."""
     text = (REPO / "README.md").read_text()
     block = re.search(r"## Python quickstart\s+```python\n(.*?)```", text, re.S)
     assert block, "README lost its Python quickstart"
-    namespace: dict = {}
-    exec(compile(block.group(1), "README.md", "exec"), namespace)
-    assert isinstance(namespace["mesh"], Mesh)
+    ns: dict = {}
+    with contextlib.redirect_stdout(io.StringIO()) as printed:
+        exec(compile(block.group(1), "README.md", "exec"), ns)
+    assert printed.getvalue().strip(), "the quickstart prints its results"
+    poses, dna, mesh = ns["poses"], ns["dna"], ns["mesh"]
+    analysis, skel, joints = ns["analysis"], ns["skel"], ns["joints"]
+    figure = poses[0]
+    # Shape-DNA in the paper's form: λ_0/λ_1 = 0, λ_1/λ_1 = 1, ascending; poses of one shape
+    for d in dna:
+        assert d[0] == 0.0 and d[1] == 1.0 and np.all(np.diff(d) >= 0)
+    assert shape_dna_distance(dna[0], dna[1]) < 0.5 * shape_dna_distance(
+        dna[0], shape_dna(laplace_spectrum(torus(40, 20), 20), len(dna[0]))
+    )
+    # the gate's topology of the figure: one closed genus-0 surface
+    t = mesh.topology
+    assert (t.n_components, t.euler_characteristic, t.n_boundary_edges) == (1, 2, 0)
+    assert mesh.n_vertices == figure.mesh.n_vertices
+    # one skeleton end per limb extremity of the figure's rig (joints without a child)
+    leaves = set(range(len(figure.joint_names))) - set(np.asarray(figure.joint_parent).tolist())
+    assert len(skel.ends) == len(leaves)
+    # the articulated map finds the figure's true articulated bands better than chance:
+    # measured recall 0.51 against a false-positive rate 0.21 (difference 0.30), floor 0.2
+    truth, got = figure.articulated, analysis.articulated
+    assert got[truth].mean() - got[~truth].mean() >= QUICKSTART_ARTICULATED_MARGIN
+    # joints: 3-D positions; every vertex of the one-component figure on one of the bones
+    assert joints.positions.ndim == 2 and joints.positions.shape[1] == 3
+    bones = joints.bone_of_vertex(skel)
+    assert bones.shape == (mesh.n_vertices,)
+    assert bones.min() >= 0 and bones.max() < len(joints.bones)

@@ -23,6 +23,7 @@ import logging
 import os
 import secrets
 import shutil
+import signal
 import socket
 import time
 import traceback
@@ -45,6 +46,23 @@ log = logging.getLogger(__name__)
 
 #: Version tag of ``batch.json``.
 BATCH_SCHEMA = "spectralpose.batch/1"
+
+#: Test hook (the integration tests' kill-and-resume test only): with this environment variable
+#: set to k, :func:`run_batch` sends itself SIGKILL right after the k-th ``summary.jsonl`` line
+#: is on disk, so a test kills a batch at a known point instead of racing a poll.
+KILL_AFTER_ENV = "SPECTRALPOSE_TEST_KILL_AFTER"
+
+
+def _kill_after() -> int | None:
+    value = os.environ.get(KILL_AFTER_ENV)
+    if not value:
+        return None
+    try:
+        return int(value)
+    except ValueError:
+        raise BatchError(
+            f"{KILL_AFTER_ENV}: must be an integer ({value!r}); unset it outside the tests"
+        ) from None
 
 
 @dataclass(frozen=True)
@@ -261,6 +279,7 @@ def run_batch(
     items_dir = out / "items"
     items_dir.mkdir(exist_ok=True)
     _clean_stale(items_dir)
+    kill_after = _kill_after()
     t0 = time.perf_counter()
     summary_path = out / "summary.jsonl"
     records: dict[str, dict[str, Any]] = {}
@@ -278,6 +297,8 @@ def run_batch(
             fh.write(dumps(rec, indent=None) + "\n")
             fh.flush()
             os.fsync(fh.fileno())
+            if kill_after is not None and len(records) >= kill_after:
+                os.kill(os.getpid(), signal.SIGKILL)  # the test hook: die like a killed job
             if on_record is not None:
                 on_record(rec)
     ordered = tuple(records[it.id] for it in items if it.id in records)
