@@ -7,18 +7,19 @@ The throughput of each run (meshes analysed per minute) is printed; benchmarks/R
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from spectralpose.batch.run import KILL_AFTER_ENV
 from tests.conftest import require_data
 
 pytestmark = [pytest.mark.realdata, pytest.mark.slow]
@@ -191,25 +192,20 @@ def test_shrec07_kill9_and_resume(shrec_folder, reference_run, tmp_path):
         "2",
         *ARGS,
     ]
+    # the batch kills itself (SIGKILL) right after its 2nd summary line is on disk (the test
+    # hook of spectralpose.batch.run); its worker processes follow it, and the process group
+    # is killed after it as a scheduler would
     proc = subprocess.Popen(
-        cmd, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+        cmd,
+        env={**os.environ, KILL_AFTER_ENV: "2"},
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
     )
+    assert proc.wait(timeout=1800) == -signal.SIGKILL
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(proc.pid, signal.SIGKILL)
     items = out / "items"
-    deadline = time.monotonic() + 1200
-    done: dict[str, int] = {}
-    while time.monotonic() < deadline and proc.poll() is None:
-        if items.is_dir():
-            done = {
-                p.name: (p / "result.json").stat().st_mtime_ns
-                for p in items.iterdir()
-                if not p.name.startswith(".") and (p / "result.json").is_file()
-            }
-            if len(done) >= 2:
-                break
-        time.sleep(0.2)
-    os.killpg(proc.pid, signal.SIGKILL)
-    proc.wait(timeout=60)
-    assert proc.returncode == -signal.SIGKILL, "the batch finished before it could be killed"
     visible = [p for p in items.iterdir() if not p.name.startswith(".")]
     assert all((p / "result.json").is_file() for p in visible)  # no half-written item folder
     assert 2 <= len(visible) < len(CLASSES)

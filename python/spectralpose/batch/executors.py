@@ -9,7 +9,10 @@ import contextlib
 import logging
 import os
 import re
+import select
 import sys
+import threading
+import time
 from collections.abc import Callable, Iterable, Sequence
 from typing import Any
 
@@ -20,8 +23,14 @@ __all__ = ["dask_client", "run_dask", "run_local"]
 log = logging.getLogger(__name__)
 
 
-def _worker_init() -> None:  # pragma: no cover - runs in the worker processes
-    """One BLAS thread per worker; die with the parent (Linux) so kill -9 leaves no orphan."""
+def _worker_init(batch_pid: int) -> None:  # pragma: no cover - runs in the worker processes
+    """One BLAS thread per worker; die with the batch process so kill -9 leaves no orphan.
+
+    Under forkserver a worker's parent is the fork server, not the batch process, so
+    PR_SET_PDEATHSIG alone does not fire when the batch is killed (measured: the workers and
+    the fork server lived on, idle); a daemon thread waits on the batch process (a pidfd,
+    else a 1 s poll) and ends the worker when it is gone.
+    """
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     try:
         from threadpoolctl import threadpool_limits
@@ -35,6 +44,26 @@ def _worker_init() -> None:  # pragma: no cover - runs in the worker processes
             import signal
 
             ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    threading.Thread(
+        target=_exit_when_gone, args=(batch_pid,), daemon=True, name="spectralpose-watch"
+    ).start()
+
+
+def _exit_when_gone(pid: int) -> None:  # pragma: no cover - runs in the worker processes
+    try:
+        fd = os.pidfd_open(pid)
+    except (AttributeError, OSError):  # not Linux >= 5.3: poll
+        while True:
+            time.sleep(1.0)
+            try:
+                os.kill(pid, 0)
+            except ProcessLookupError:
+                break
+            except PermissionError:
+                continue
+    else:
+        select.select([fd], [], [])  # readable once the process has exited
+    os._exit(1)
 
 
 #: A batch's task: analyse one item, return its summary record (picklable: a module-level
@@ -49,7 +78,9 @@ def _process_pool(workers: int) -> Any:
     from concurrent.futures import ProcessPoolExecutor
 
     ctx = multiprocessing.get_context("forkserver" if sys.platform.startswith("linux") else None)
-    return ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init)
+    return ProcessPoolExecutor(
+        max_workers=workers, mp_context=ctx, initializer=_worker_init, initargs=(os.getpid(),)
+    )
 
 
 def run_local(task: Task, items: Sequence[BatchItem], jobs: int) -> Iterable[dict[str, Any]]:

@@ -4,13 +4,23 @@ is ``result.json``. The field order is the document's key order, so :meth:`to_js
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field, fields
+from importlib import resources
 from typing import Any, Literal
 
-__all__ = ["RESULT_SCHEMA", "ResultDocument"]
+__all__ = ["RESULT_SCHEMA", "ResultDocument", "json_schema"]
 
 #: Version tag of ``result.json``.
 RESULT_SCHEMA = "spectralpose.result/1"
+
+
+def json_schema() -> dict[str, Any]:
+    """The JSON Schema (draft 2020-12) of ``result.json``: ``result.schema.json``, shipped in
+    this package; validate a document with e.g. ``jsonschema.validate(doc, json_schema())``."""
+    text = resources.files(__package__).joinpath("result.schema.json").read_text("utf-8")
+    schema: dict[str, Any] = json.loads(text)
+    return schema
 
 
 @dataclass
