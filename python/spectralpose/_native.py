@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from . import _core  # type: ignore[attr-defined]  # compiled extension, no stub
+from . import _core  # the compiled extension (typed by _core.pyi)
 
 __all__ = [
     "halfedge_mesh_native",

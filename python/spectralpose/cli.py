@@ -194,7 +194,7 @@ def _progress_bar(total: int, *, quiet: bool, unit: str):
         stop.set()
         close()
 
-    bar.close = close_and_stop  # type: ignore[method-assign]
+    bar.close = close_and_stop
     return bar
 
 

@@ -1071,6 +1071,12 @@ def load_mesh(path: PathLike, *, name: str | None = None) -> Mesh:
     label = os.fspath(path)
     ext = _extension(p, label)
     data = p.read_bytes()
+    return _mesh_from_bytes(data, ext, label, p.stem if name is None else name)
+
+
+def _mesh_from_bytes(data: bytes, ext: str, label: str, name: str) -> Mesh:
+    """:func:`load_mesh` after the file is read: ``ext`` one of :data:`SUPPORTED_EXTENSIONS`,
+    ``label`` the path in messages (the fuzz harness, tests/fuzz, calls this directly)."""
     if not data or data.isspace():
         raise MeshFileError(
             f"{label}: file is empty ({len(data)} bytes{', all whitespace' if data else ''}, "
@@ -1086,10 +1092,10 @@ def load_mesh(path: PathLike, *, name: str | None = None) -> Mesh:
             f"corners, {faces.shape[0]} triangles); triangulate them beforehand if fans give "
             "badly shaped triangles",
             MeshQualityWarning,
-            stacklevel=2,
+            stacklevel=3,
         )
     try:
-        return Mesh.from_arrays(polygons.vertices, faces, name=p.stem if name is None else name)
+        return Mesh.from_arrays(polygons.vertices, faces, name=name)
     except InvalidMeshError as exc:
         exc.add_note(f"while loading {label}")
         raise

@@ -117,5 +117,5 @@ def reeb_graph(mesh: Mesh, field: object) -> ReebGraph:
         arc_of_vertex=readonly(np.asarray(raw["arc_of_vertex"], dtype=np.int64)),
         node_of_vertex=readonly(np.asarray(raw["node_of_vertex"], dtype=np.int64)),
         node_loops=readonly(np.asarray(raw["node_loops"], dtype=np.int64)),
-        n_pieces=int(raw["n_pieces"]),  # type: ignore[arg-type]
+        n_pieces=int(raw["n_pieces"]),
     )
