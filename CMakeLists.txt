@@ -37,3 +37,16 @@ pybind11_add_module(_core MODULE cpp/bindings/module.cpp)
 target_link_libraries(_core PRIVATE spectralpose_kernels)
 target_compile_definitions(_core PRIVATE SPECTRALPOSE_VERSION="${SKBUILD_PROJECT_VERSION}")
 install(TARGETS _core LIBRARY DESTINATION spectralpose)
+
+# AddressSanitizer + UndefinedBehaviorSanitizer build of the kernels and _core
+# (scripts/test-sanitize: its own build folder and virtualenv, libasan preloaded into Python).
+# Any UB report aborts (no recovery), so a finding fails the tests.
+option(SPECTRALPOSE_SANITIZE "Build _core with -fsanitize=address,undefined" OFF)
+if(SPECTRALPOSE_SANITIZE)
+  set(SANITIZE_FLAGS -fsanitize=address,undefined -fno-sanitize-recover=undefined
+      -fno-omit-frame-pointer -g)
+  foreach(target spectralpose_kernels _core)
+    target_compile_options(${target} PRIVATE ${SANITIZE_FLAGS})
+    target_link_options(${target} PRIVATE -fsanitize=address,undefined)
+  endforeach()
+endif()

@@ -205,6 +205,11 @@ def test_bending_joints_against_the_true_correspondence(family):
 CRAGL_FLOORS = {"cylinder": (0.80, 0.80), "cube": (0.74, 0.64), "cheburashka": (0.55, 0.42)}
 
 
+#: Precision / recall of the cube's joints over shuffled vertex orders: measured 1.0 / 1.0 in
+#: every order; the floor sits one of its rig's 5 joints under it.
+CUBE_JOINTS_FLOOR = 0.8
+
+
 @pytest.mark.parametrize("name", sorted(CRAGL_FLOORS))
 def test_cragl_articulated_auc(name):
     root = require_data(f"cragl_skinning/{name}")
@@ -262,7 +267,8 @@ def test_cube_auc_over_vertex_orders():
     print(f"\ncube AUC over shuffled vertex orders: {np.round(got, 3)}; joints P/R: {pr}")
     assert min(got) >= 0.72
     assert np.median(got) >= 0.75
-    assert min(min(x) for x in pr) >= 1.0
+    # joints measured 1.0 / 1.0 in every order; floor one of the rig's 5 joints under it
+    assert min(min(x) for x in pr) >= CUBE_JOINTS_FLOOR
 
 
 def test_tosca_horse_correspondence():

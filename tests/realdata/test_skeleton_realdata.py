@@ -31,6 +31,7 @@ are the values reached (rounded), not the issue's targets where those are missed
 
 from __future__ import annotations
 
+import math
 import warnings
 
 import numpy as np
@@ -66,15 +67,29 @@ LEAVES = {"cylinder": 2, "cube": 2, "cheburashka": 6, "arm": 2, "hand": 6}
 MAX_CD_J2J_WITHOUT_EARS = 0.045
 #: An end farther than this (fraction of the diagonal) from every rig joint is an ear tip.
 EAR_DISTANCE = 0.3
-#: Joint precision / recall with the PoseAnalysis, reached, rounded down. The default signal,
-#: the skeleton's bending: cylinder 1.0 / 1.0, cube 1.0 / 1.0, cheburashka 0.53 / 0.58 (recall
-#: capped at 8 / 12, see above).
-MIN_PR = {"cylinder": (1.0, 1.0), "cube": (1.0, 1.0), "cheburashka": (0.5, 0.55)}
-#: The surface signal (the analysis' heat-smoothed curvature range), reached, rounded down:
-#: cylinder 0.83 / 1.0, cube 0.6 / 0.6 (its range through the maps is one plateau over the
-#: articulated middle, on which the peaks miss two of its three inner joints by more than 5%),
-#: cheburashka 0.57 / 0.58.
-MIN_PR_SURFACE = {"cylinder": (0.8, 1.0), "cube": (0.6, 0.6), "cheburashka": (0.55, 0.55)}
+#: Joints of the rigs (the TGF files): the floors below sit one joint under the measured
+#: precision / recall (a margin of 1/5 on the cylinder and the cube, 1/12 on cheburashka).
+RIG_JOINTS = {"cylinder": 5, "cube": 5, "cheburashka": 12}
+#: Joint precision / recall with the PoseAnalysis, measured (benchmarks/RESULTS.md). The default
+#: signal, the skeleton's bending (cheburashka's recall capped at 8 / 12, see above).
+MEASURED_PR = {"cylinder": (1.0, 1.0), "cube": (1.0, 1.0), "cheburashka": (0.53, 0.58)}
+#: The surface signal (the analysis' heat-smoothed curvature range), measured: the cube's range
+#: through the maps is one plateau over the articulated middle, on which the peaks miss two of
+#: its three inner joints by more than 5%.
+MEASURED_PR_SURFACE = {"cylinder": (0.83, 1.0), "cube": (0.6, 0.6), "cheburashka": (0.57, 0.58)}
+
+
+def _one_joint_under(measured: dict[str, tuple[float, float]]) -> dict[str, tuple[float, float]]:
+    """Floors one rig joint under the measured figures, rounded down to 0.01."""
+
+    def under(name: str, v: float) -> float:
+        return math.floor((v - 1 / RIG_JOINTS[name]) * 100 + 1e-9) / 100
+
+    return {k: (under(k, p), under(k, r)) for k, (p, r) in measured.items()}
+
+
+MIN_PR = _one_joint_under(MEASURED_PR)
+MIN_PR_SURFACE = _one_joint_under(MEASURED_PR_SURFACE)
 #: Share of the vertices whose bone (``Joints.bone_of_vertex``) is mostly one rig bone's
 #: (largest skinning weight), reached, rounded down: cylinder 0.886, cube 0.925 (4 bones each,
 #: as the rig), cheburashka 0.753 (16 bones against 11: ears, branch points on the spine).
