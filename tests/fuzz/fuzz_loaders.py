@@ -61,9 +61,20 @@ def main() -> None:
         return
     import atheris
 
-    with atheris.instrument_imports():
-        from spectralpose.errors import InvalidMeshError, MeshFileError
-        from spectralpose.mesh import io
+    from spectralpose.errors import InvalidMeshError, MeshFileError
+    from spectralpose.mesh import gate, io
+
+    # instrument_imports() misses modules of the editable install's redirecting loader (its
+    # coverage stayed flat); instrumenting the loaded functions works for every install
+    for module in (io, gate):
+        for value in vars(module).values():
+            if callable(value) and getattr(value, "__module__", None) == module.__name__:
+                if isinstance(value, type):
+                    for member in vars(value).values():
+                        if hasattr(member, "__code__"):
+                            atheris.instrument_func(member)
+                elif hasattr(value, "__code__"):
+                    atheris.instrument_func(value)
 
     def one_input(data: bytes) -> None:
         ext, body = split(data)

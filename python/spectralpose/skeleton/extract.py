@@ -63,20 +63,20 @@ log = logging.getLogger(__name__)
 FieldName = Literal["auto", "biharmonic-centre", "biharmonic-extreme", "fiedler"]
 
 #: Leaf branches whose persistence (field span from the leaf to its junction, over the field's
-#: range) is below this are pruned: 0.05 removes bumps, fillets and the boundary spur next to a
-#: rim source (open tube: 0.040-0.045) while keeping the limbs of the shared rigs.
+#: range) is below this are pruned: it removes bumps, fillets and the boundary spur next to a
+#: rim source while keeping the limbs (benchmarks/RESULTS.md, "Skeleton", "Skeleton defaults").
 DEFAULT_PRUNE = 0.05
 
 #: The default prune of the centre field (``prune=None`` with ``"biharmonic-centre"``, also
-#: inside ``"auto"``), calibrated on the rigs: its spurious leaves are bumps (cheburashka's
-#: knuckles <= 0.008; the libigl arm's fingers 0.02-0.06 are real but the centre field is not
-#: chosen there), its shortest real limbs cheburashka's stub feet (0.045 and 0.063: one is lost
-#: at 0.05). Margin: 0.005 on that foot.
+#: inside ``"auto"``): lower than :data:`DEFAULT_PRUNE` because the centre field's shortest
+#: real limbs (stub feet) have a persistence near 0.05 while its spurious leaves (bumps) stay
+#: far below. Figures: benchmarks/RESULTS.md, "Skeleton", "Skeleton defaults".
 DEFAULT_CENTRE_PRUNE = 0.04
 
 #: The centre field's skeleton replaces the extreme field's only when its extra ends lie farther
 #: than this (fraction of the bounding-box diagonal) from every end of the extreme field's
-#: skeleton: new limbs (cheburashka: 0.14-0.32), not a tip split into fingers (arm: <= 0.04).
+#: skeleton: new limbs, not a tip split into fingers (benchmarks/RESULTS.md, "Skeleton
+#: defaults").
 NEW_LIMB_DISTANCE = 0.1
 
 #: Spacing of the samples along each arc, as a fraction of the bounding-box diagonal.

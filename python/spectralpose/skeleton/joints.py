@@ -51,10 +51,9 @@ JointMethod = Literal["articulation", "skeleton-only"]
 JointSignal = Literal["bending", "surface"]
 
 #: A peak of the articulation signal along a branch becomes a joint when it exceeds this
-#: quantile of the signal over all skeleton nodes. Measured with the CraGL rigs' curvature range
-#: (precision / recall within 5%): 0.6 -> 0.7 raises precision (cube 0.60 -> 0.75, cheburashka
-#: 0.54 -> 0.64, cylinder 0.83 -> 1.0) at the same recall: the range is noisy on flat and thin
-#: parts (the cube's faces, cheburashka's ears), whose weak peaks the higher bar drops.
+#: quantile of the signal over all skeleton nodes (the surface signal and explicit
+#: ``articulation`` arrays): higher drops the weak peaks a noisy signal has on flat and thin
+#: parts. Chosen on the CraGL rigs: benchmarks/RESULTS.md, "Skeleton", "Joint defaults".
 DEFAULT_PEAK_QUANTILE = 0.7
 
 #: Half-length of the stretch of skeleton over which :func:`skeleton_bending` measures the angle
@@ -62,14 +61,9 @@ DEFAULT_PEAK_QUANTILE = 0.7
 DEFAULT_BEND_WINDOW = 0.06
 
 #: A peak of the skeleton's bending becomes a joint when the angle there changes by at least
-#: this much (degrees) in some pose. Precision / recall within 5% of the diagonal, CraGL
-#: cylinder | cube (and, for unregistered procedural quadruped / humanoid poses, seeds 0 and 1:
-#: articulation joints next to a true one and the true joints' recall), window 0.06:
-#: 8° 0.71/1.0 | 1.0/1.0 (quadrupeds 9/9 and 14/14, recall 0.75 / 0.92; humanoids 8/9, 5/5,
-#: 0.9 / 0.8); 12° 0.83/1.0 | 1.0/1.0 (8/8, 9/9, 0.75 / 0.92; 5/6, 4/4, 0.7 / 0.7);
-#: 15° 1.0/1.0 | 1.0/1.0 (8/8, 8/8, 0.75 / 0.83; 3/4, 4/4, 0.6 / 0.7). At 15°, window 0.05
-#: gave the cylinder 0.71 / 1.0, window 0.07 the same figures as 0.06 but for one humanoid's
-#: (4/5). The surface signal's peaks: cylinder 0.83/1.0, cube 0.6/0.6.
+#: this much (degrees) in some pose against the reference pose. Lower finds more joints and
+#: more false ones. Chosen on the CraGL cylinder and cube and on procedural poses (with the
+#: window above), the sweep in benchmarks/RESULTS.md, "Skeleton", "Joint defaults".
 DEFAULT_MIN_BEND = 15.0
 
 #: Joints closer than this (fraction of the skeleton's bounding-box diagonal, along the
