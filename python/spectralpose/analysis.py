@@ -282,6 +282,27 @@ class PoseAnalysis:
                 timings=meta["timings"],
             )
 
+    # --- shares of the surface (what the parts legend and result.json print) ----------------
+    @property
+    def articulated_area_fraction(self) -> float:
+        """Share of the reference's surface *area* on the articulated bands (Voronoi vertex
+        areas; ``summary.articulated_fraction`` in ``result.json``, the legend's "articulated"
+        entry). ``articulated.mean()`` is the share of the *vertices*, a different number."""
+        from ._igl import voronoi_mass
+
+        mass = voronoi_mass(self.reference.vertices, self.reference.faces)
+        return float(mass[self.articulated].sum() / mass.sum())
+
+    @property
+    def part_area_fractions(self) -> np.ndarray:
+        """(n_parts,) share of the reference's surface area of each rigid part ``0..P-1``."""
+        from ._igl import voronoi_mass
+
+        mass = voronoi_mass(self.reference.vertices, self.reference.faces)
+        rigid = self.parts >= 0
+        area = np.bincount(self.parts[rigid], weights=mass[rigid], minlength=self.n_parts)
+        return area / mass.sum()
+
 
 def _prepare(mesh: Mesh, i: int) -> Mesh:
     if not isinstance(mesh, Mesh):

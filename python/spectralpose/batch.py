@@ -102,6 +102,10 @@ GroupBy = str  # "folder", "pattern:REGEX", "tsv:FILE" or "shrec07" (None: each 
 Progress = Callable[[str], None]
 
 
+#: Values of ``--up`` / ``BatchParameters.up``.
+UP_CHOICES = ("auto", "x", "y", "z", "-x", "-y", "-z")
+
+
 class BatchError(SpectralPoseError, ValueError):
     """A batch cannot start: bad folder, grouping or scheduler."""
 
@@ -128,9 +132,10 @@ class BatchParameters:
         Eigenvector indices drawn on every pose (paper Fig. 2); those ``>= k`` are skipped.
     figures : bool
         Draw PNGs and write coloured PLYs (the report then shows tables only without them).
-    up : {"x", "y", "z", "auto"}
-        The meshes' vertical axis, for the pictures; "auto": each mesh's longest bounding-box
-        axis (for inconsistently oriented data sets).
+    up : {"auto", "x", "y", "z", "-x", "-y", "-z"}
+        The meshes' vertical axis, for the pictures; "auto": detected per mesh by
+        :func:`spectralpose.orientation.detect_ups` (the choice and its rule go to
+        ``summary.orientation``).
     """
 
     k: int = 40
@@ -141,7 +146,7 @@ class BatchParameters:
     reference: int = 0
     eigenfunctions: tuple[int, ...] = (3, 5, 10)
     figures: bool = True
-    up: Literal["x", "y", "z", "auto"] = "z"
+    up: Literal["auto", "x", "y", "z", "-x", "-y", "-z"] = "auto"
 
     def __post_init__(self) -> None:
         if self.n_dna < 2:
@@ -152,8 +157,7 @@ class BatchParameters:
             raise ValueError(f"k_smooth: must be positive or None (got {self.k_smooth})")
         check_choice("curvature_smoothing", self.curvature_smoothing, ("heat", "scalar"))
         check_choice("signal", self.signal, ("curvature_range", "rigidity_residual"))
-        if self.up not in ("x", "y", "z", "auto"):
-            raise ValueError(f"up: unknown axis {self.up!r}; pass 'x', 'y', 'z' or 'auto'")
+        check_choice("up", self.up, UP_CHOICES)
 
     def to_json(self) -> dict[str, Any]:
         d = asdict(self)
@@ -688,7 +692,10 @@ def analyze_files(
     dict
         The ``result.json`` document (module docstring). ``summary`` holds ``n_poses``,
         ``reference``, ``n_vertices``, and for models ``signal``, ``threshold``, ``n_parts``,
-        ``articulated_fraction``, ``shape_dna_distance`` (relative, per pose), ``segmentation``
+        ``articulated_fraction`` (share of the reference's *area*; ``articulated_vertex_fraction``
+        is the share of its vertices), ``part_area_fractions`` (area share of each rigid part,
+        the parts legend's numbers), ``orientation`` (per pose: ``up``, ``rule``, ``detail``,
+        with figures), ``shape_dna_distance`` (relative, per pose), ``segmentation``
         (or null); for both ``skeleton`` (``n_nodes``, ``n_ends``, ``n_branches``,
         ``n_cycles``) and ``joints`` (``n_joints``, ``n_bones``, ``method``, ``signal``) or
         null when no skeleton could be built (the reason is in ``warnings``).
@@ -839,6 +846,8 @@ def analyze_files(
                     "articulated_fraction": float(
                         np.sum(spectra[ref].mass[analysis.articulated]) / spectra[ref].area
                     ),
+                    "articulated_vertex_fraction": float(analysis.articulated.mean()),
+                    "part_area_fractions": [float(x) for x in analysis.part_area_fractions],
                     "shape_dna_distance": [float(x) for x in analysis.shape_dna_distance],
                     "analysis_timings": analysis.timings,
                     "segmentation": _segmentation_scores(analysis, segmentations)
@@ -913,16 +922,21 @@ def analyze_files(
             from . import report
 
             steps("figures")
+            drawn = meshes if analysis is None else analysis.meshes
+            ups = report.orientations(drawn, sources, params.up)
+            summary["orientation"] = [
+                {"name": nm, **u.to_json()} for nm, u in zip(names, ups, strict=True)
+            ]
             files["figures"], files["meshes"] = report.write_figures(
                 out,
-                meshes=meshes if analysis is None else analysis.meshes,
+                meshes=drawn,
                 names=names,
                 spectra=spectra,
                 analysis=analysis,
                 skeleton=skel,
                 joints=joints,
                 eigenfunctions=params.eigenfunctions,
-                up=params.up,
+                up=[u.up for u in ups],
             )
         for w in record:
             note(w)

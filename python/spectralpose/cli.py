@@ -386,6 +386,7 @@ def _cmd_batch(args: argparse.Namespace) -> int:
 def _cmd_demo(args: argparse.Namespace) -> int:
     from .batch import BatchParameters
     from .io import save_mesh
+    from .mesh import Mesh
     from .samples import figure_poses
 
     out = Path(args.output)
@@ -395,15 +396,19 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     quadrupeds = figure_poses(4, kind="quadruped", seed=0)
     humanoids = figure_poses(2, kind="humanoid", seed=1)
     paths = []
+
+    def y_up(mesh):  # the samples are z up; OBJ's convention is y up (spectralpose.orientation)
+        return Mesh.from_arrays(mesh.vertices[:, [0, 2, 1]] * [1, 1, -1], mesh.faces)
+
     for i, fig in enumerate(quadrupeds):
         paths.append(str(sample / f"quadruped-pose{i}.obj"))
-        save_mesh(paths[-1], fig.mesh)
+        save_mesh(paths[-1], y_up(fig.mesh))
     # the Shape-DNA comparison set adds two humanoid poses (written, not analysed)
     figures = [(f"quadruped-pose{i}", "quadruped", f) for i, f in enumerate(quadrupeds)]
     figures += [(f"humanoid-pose{i}", "humanoid", f) for i, f in enumerate(humanoids)]
     for name, kind, fig in figures:
         if kind == "humanoid":
-            save_mesh(sample / f"{name}.obj", fig.mesh)
+            save_mesh(sample / f"{name}.obj", y_up(fig.mesh))
     params = BatchParameters(n_dna=max(args.n, 2))
     report_dir = out / "report"
     doc = _run_analysis(paths, report_dir, args, params)
@@ -478,9 +483,10 @@ def _add_analysis_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--reference", type=int, default=0, help="index of the reference pose")
     p.add_argument(
         "--up",
-        choices=("x", "y", "z", "auto"),
-        default="z",
-        help="vertical axis of the meshes, for the pictures (auto: longest extent)",
+        choices=("auto", "x", "y", "z", "-x", "-y", "-z"),
+        default="auto",
+        help="vertical axis of the meshes, for the pictures (auto: OBJ's +y convention, "
+        "four legs, else the longest extent; the choice is in the report)",
     )
     p.add_argument("--no-figures", action="store_true", help="skip PNGs and coloured PLYs")
 

@@ -49,6 +49,9 @@ if TYPE_CHECKING:
 
 __all__ = [
     "VIEWS",
+    "front_aspect",
+    "legend_entries",
+    "part_area_shares",
     "part_colors",
     "render_analysis",
     "render_parts",
@@ -60,7 +63,7 @@ __all__ = [
 log = logging.getLogger(__name__)
 
 ViewName = Literal["front", "side", "top", "back"]
-UpAxis = Literal["x", "y", "z"]
+UpAxis = Literal["x", "y", "z", "+x", "+y", "+z", "-x", "-y", "-z"]
 
 #: Named views: (elevation, azimuth) in degrees, matplotlib's convention (azimuth about the
 #: vertical from +x, elevation above the horizontal plane). "front" looks along +y (x to the
@@ -101,6 +104,10 @@ QUANTILES = (0.0, 0.1, 0.25, 0.5, 0.75, 0.9, 1.0)
 ZERO_RTOL = 1e-12
 #: Legend entries shown at most by :func:`render_parts` (the rest are summarized in one line).
 MAX_LEGEND = 14
+#: Title of the parts legend: the percentages are shares of the surface area, not of vertices.
+LEGEND_TITLE = "share of the area"
+#: Font size (points) of the parts legend.
+LEGEND_FONT = 9
 
 
 # --- validation ----------------------------------------------------------------------------------
@@ -177,10 +184,14 @@ def _check_views(views: object) -> list[tuple[str, float, float]]:
     return out
 
 
-def _check_up(up: object) -> int:
-    if up not in ("x", "y", "z"):
-        raise ValueError(f"up: unknown axis {up!r}; pass 'x', 'y' or 'z' (the vertical axis)")
-    return "xyz".index(str(up))
+def _check_up(up: object) -> tuple[int, int]:
+    """``(axis, sign)`` of an up direction ``"y"``, ``"+y"`` or ``"-y"``."""
+    if not isinstance(up, str) or up.lstrip("+-") not in ("x", "y", "z") or len(up) > 2:
+        raise ValueError(
+            f"up: unknown axis {up!r}; pass 'x', 'y' or 'z' (the vertical axis), or '-y' "
+            "etc. when the negative side is up"
+        )
+    return "xyz".index(up[-1]), -1 if up[0] == "-" else 1
 
 
 def _check_size(size: object) -> int:
@@ -367,10 +378,13 @@ def save_colored_ply(path: str | Path, mesh: Mesh, values_or_colors: np.ndarray)
 
 
 # --- geometry of the views -----------------------------------------------------------------------
-def _world(mesh: Mesh, up: int, align: bool) -> np.ndarray:
-    """Vertices in the drawing frame: ``up`` made vertical by a cyclic permutation (a rotation),
-    centred, and turned about the vertical so the broadest horizontal extent is along x."""
-    v = np.roll(mesh.vertices, 2 - up, axis=1)
+def _world(mesh: Mesh, up: tuple[int, int], align: bool) -> np.ndarray:
+    """Vertices in the drawing frame: ``up`` made vertical by a cyclic permutation (a rotation)
+    and, for a negative up, a half turn about the horizontal y axis; centred, and turned about
+    the vertical so the broadest horizontal extent is along x."""
+    v = np.roll(mesh.vertices, 2 - up[0], axis=1)
+    if up[1] < 0:
+        v = v * np.array([-1.0, 1.0, -1.0])
     v = v - 0.5 * (v.min(axis=0) + v.max(axis=0))
     if align:
         f = mesh.faces
@@ -432,11 +446,32 @@ def _new_figure(width_px: int, height_px: int) -> Figure:
     return fig
 
 
+def _text_px(text: str, fontsize: float) -> float:
+    """Width in pixels of one line of ``text`` drawn at ``fontsize`` points by Agg at
+    :data:`DPI` (measured, not estimated)."""
+    from matplotlib.backends.backend_agg import RendererAgg
+    from matplotlib.font_manager import FontProperties
+
+    width, _, _ = RendererAgg(10, 10, DPI).get_text_width_height_descent(
+        text, FontProperties(size=fontsize), ismath=False
+    )
+    return float(width)
+
+
+def front_aspect(mesh: Mesh, up: UpAxis = "z") -> float:
+    """Width / height of the ``"front"`` panel :func:`render_scalar` draws of ``mesh``
+    (clipped to :data:`ASPECT_RANGE`): a panel ``size`` pixels tall is
+    ``round(size * aspect)`` wide, plus the side strip."""
+    mesh = _check_mesh(mesh)
+    world = _world(mesh, _check_up(up), True)
+    return _Panel(world, mesh.faces, *VIEWS["front"]).aspect
+
+
 def _layout(
-    panels: list[_Panel], size: int, n_rows: int, title: str | None
+    panels: list[_Panel], size: int, n_rows: int, title: str | None, side_px: int = SIDE_PX
 ) -> tuple[list[int], int, int]:
     widths = [round(size * p.aspect) for p in panels]
-    width = sum(widths) + SIDE_PX
+    width = sum(widths) + side_px
     height = n_rows * size + (TITLE_PX if title else 0)
     return widths, width, height
 
@@ -446,12 +481,13 @@ def _draw_rows(
     path: Path,
     *,
     views: list[tuple[str, float, float]],
-    up: int,
+    up: tuple[int, int],
     align: bool,
     size: int,
     title: str | None,
     face_rgb: list[np.ndarray],
     side: list[_Side],
+    side_px: int = SIDE_PX,
 ) -> Path:
     """Draw one row of ``len(views)`` panels per entry of ``face_rgb`` ((m, 3) float RGB);
     ``side[r](fig, rect)`` fills the strip on the right of row ``r`` (colour bar or legend)."""
@@ -461,7 +497,8 @@ def _draw_rows(
     world = _world(mesh, up, align)
     panels = [_Panel(world, mesh.faces, e, a) for _, e, a in views]
     n_rows = len(face_rgb)
-    widths, width, height = _layout(panels, size, n_rows, title)
+    widths, width, height = _layout(panels, size, n_rows, title, side_px)
+    width = max(width, int(_text_px(title, 13)) + 20) if title else width
     fig = _new_figure(width, height)
     for r, rgb in enumerate(face_rgb):
         y0 = (n_rows - 1 - r) * size
@@ -484,7 +521,7 @@ def _draw_rows(
             ax.set_ylim(panel.lo[1], panel.hi[1])
             ax.set_aspect("equal", adjustable="box", anchor="C")
             x0 += w
-        side[r](fig, (x0 / width, y0 / height, SIDE_PX / width, size / height))
+        side[r](fig, (x0 / width, y0 / height, side_px / width, size / height))
     if title:
         fig.text(
             0.5,
@@ -589,8 +626,9 @@ def render_scalar(
         Clip the values to this range first (default: their own range).
     label : str, optional
         Label of the colour bar (default "value").
-    up : {"x", "y", "z"}, default "z"
-        The mesh's vertical axis.
+    up : {"x", "y", "z", "-x", "-y", "-z"}, default "z"
+        The mesh's vertical axis (``"-y"``: the negative side up; ``"+y"`` = ``"y"``).
+        :func:`spectralpose.orientation.detect_up` finds it for a mesh file.
     align : bool, default True
         Turn the mesh about the vertical so its broadest horizontal extent faces "front".
     size : int, default 400
@@ -665,7 +703,9 @@ def render_parts(
     views, title, up, align, size
         As in :func:`render_scalar`.
     legend : bool, default True
-        List the parts (with their share of the vertices) in the strip on the right.
+        List the parts in the strip on the right, each with its share of the surface *area*
+        (:func:`part_area_shares`, the same Voronoi areas as
+        ``PoseAnalysis.articulated_area_fraction``), under the title :data:`LEGEND_TITLE`.
 
     Returns
     -------
@@ -685,35 +725,34 @@ def render_parts(
     axis = _check_up(up)
     size = _check_size(size)
     face_rgb = _part_rgb(_face_labels(mesh.faces, labels))
+    entries = legend_entries(mesh, labels) if legend else []
+    side_px = SIDE_PX
+    if entries:  # the strip is as wide as the longest entry (measured), never clipped
+        longest = max(_text_px(t, LEGEND_FONT) for t, _ in [*entries, (LEGEND_TITLE, 0)])
+        side_px = max(SIDE_PX, int(longest + 3.0 * LEGEND_FONT * DPI / 72) + 8)
 
     def draw_legend(fig: Figure, rect: tuple[float, float, float, float]) -> None:
         if not legend:
             return
         from matplotlib.patches import Patch
 
-        present, count = np.unique(labels, return_counts=True)
-        share = 100.0 * count / labels.size
-        pal = _part_rgb(present)
         handles = [
-            Patch(
-                facecolor=pal[i],
-                edgecolor="none",
-                label=("articulated" if k < 0 else f"part {k}") + f" ({share[i]:.0f} %)",
-            )
-            for i, k in enumerate(present.tolist())
+            Patch(facecolor=rgb, edgecolor="none", label=text)
+            if rgb is not None
+            else Patch(color="none", label=text)
+            for text, rgb in entries
         ]
-        if len(handles) > MAX_LEGEND:
-            rest = len(handles) - MAX_LEGEND + 1
-            handles = [*handles[: MAX_LEGEND - 1], Patch(color="none", label=f"... {rest} more")]
         x, y, _, h = rect
         fig.legend(
             handles=handles,
             loc="center left",
             bbox_to_anchor=(x, y + 0.5 * h),
-            fontsize=8,
+            fontsize=LEGEND_FONT,
             frameon=False,
             handlelength=1.2,
             borderaxespad=0.2,
+            title=LEGEND_TITLE,
+            title_fontsize=LEGEND_FONT,
         )
 
     return _draw_rows(
@@ -726,7 +765,49 @@ def render_parts(
         title=title,
         face_rgb=[face_rgb],
         side=[draw_legend],
+        side_px=side_px,
     )
+
+
+def legend_entries(mesh: Mesh, parts: np.ndarray) -> list[tuple[str, np.ndarray | None]]:
+    """The lines of the parts legend, as :func:`render_parts` draws them: ``(text, rgb)`` with
+    text ``"articulated  37.4 %"`` / ``"part 0  51.9 %"`` (share of the *area*,
+    :func:`part_area_shares`, one decimal) and the part's colour; beyond :data:`MAX_LEGEND`
+    entries the rest is one line ``"... N more"`` with no colour."""
+    present, share = part_area_shares(mesh, parts)
+    pal = _part_rgb(present)
+    out: list[tuple[str, np.ndarray | None]] = [
+        (("articulated" if k < 0 else f"part {k}") + f"  {100 * share[i]:.1f} %", pal[i])
+        for i, k in enumerate(present.tolist())
+    ]
+    if len(out) > MAX_LEGEND:
+        out = [*out[: MAX_LEGEND - 1], (f"... {len(out) - MAX_LEGEND + 1} more", None)]
+    return out
+
+
+def part_area_shares(mesh: Mesh, parts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The labels present in ``parts`` (ascending, ``-1`` first) and each one's share of the
+    surface area of ``mesh``: the sum of its vertices' Voronoi areas (the lumped mass
+    ``igl.massmatrix(V, F, VORONOI)`` of :mod:`spectralpose.spectrum`) over the total.
+
+    This is the share the parts legend prints and the one ``result.json`` stores
+    (``summary.articulated_fraction`` is the share of label ``-1``).
+
+    Raises
+    ------
+    TypeError
+        If ``mesh`` is not a :class:`Mesh`.
+    ValueError
+        If ``parts`` has the wrong shape or dtype or labels below -1.
+    """
+    from ._igl import voronoi_mass
+
+    mesh = _check_mesh(mesh)
+    labels = _check_parts(parts, mesh.n_vertices)
+    mass = voronoi_mass(mesh.vertices, mesh.faces)
+    present, inverse = np.unique(labels, return_inverse=True)
+    area = np.bincount(inverse, weights=mass, minlength=present.size)
+    return present, area / area.sum()
 
 
 # --- a whole analysis ----------------------------------------------------------------------------

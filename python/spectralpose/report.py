@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["write_batch_report", "write_figures", "write_item_report"]
+__all__ = ["orientations", "write_batch_report", "write_figures", "write_item_report"]
 
 #: Panel height (pixels) of the pictures in a report.
 PANEL_PX = 300
@@ -38,10 +38,14 @@ PANEL_PX = 300
 EIGEN_PANEL_PX = 240
 #: Title strip height of the composed figures (pixels).
 TITLE_PX = 44
-#: Row-label strip width of the composed figures (pixels).
-LABEL_PX = 120
-#: Width of one title character at the title's font size (pixels, generous).
-TITLE_CHAR_PX = 10.5
+#: Font sizes (points at 100 dpi) of the composed figures' title and labels.
+TITLE_FONT, LABEL_FONT = 14, 11
+#: Height of a strip of column or cell labels (pixels).
+CAPTION_PX = 26
+#: Space between a label and the panels or the figure's edge (pixels).
+LABEL_PAD_PX = 12
+#: The per-pose figure (parts on every pose) wraps into rows at most this wide (pixels).
+MAX_WIDTH_PX = 2000
 #: White margin kept around a cropped panel (pixels).
 CROP_MARGIN_PX = 12
 
@@ -59,6 +63,28 @@ def _replace(src: Path, dst: Path) -> Path:
     return dst
 
 
+def _measure(text: str, fontsize: float) -> float:
+    from .render import _text_px
+
+    return _text_px(text, fontsize)
+
+
+def _wrap(panels: Sequence[Path], max_width: int) -> list[list[Path]]:
+    """Panels in reading order on rows no wider than ``max_width`` pixels (at least one each)."""
+    from matplotlib.image import imread
+
+    rows: list[list[Path]] = [[]]
+    used = 0
+    for p in panels:
+        w = imread(p).shape[1]
+        if rows[-1] and used + w > max_width:
+            rows.append([])
+            used = 0
+        rows[-1].append(p)
+        used += w
+    return rows
+
+
 def _compose(
     grid: Sequence[Sequence[Path | None]],
     path: Path,
@@ -66,9 +92,12 @@ def _compose(
     title: str,
     column_titles: Sequence[str] = (),
     row_titles: Sequence[str] = (),
+    cell_titles: Sequence[Sequence[str]] = (),
     crop: bool = False,
 ) -> Path:
-    """Place PNG panels on a grid with a title, column and row labels; write ``path`` atomically.
+    """Place PNG panels on a grid with a title, column, row or cell labels; write ``path``
+    atomically. Every label is measured, and the strips that hold them are as wide as the
+    longest one, so none is clipped.
 
     ``crop`` trims each panel's white border (keeping :data:`CROP_MARGIN_PX`)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -83,49 +112,60 @@ def _compose(
         max((im.shape[1] for r in images if c < len(r) and (im := r[c]) is not None), default=0)
         for c in range(n_cols)
     ]
-    row_h = [max((im.shape[0] for im in r if im is not None), default=0) for r in images]
-    head = TITLE_PX + (24 if column_titles else 0)
-    left = LABEL_PX if row_titles else 0
+    cap = CAPTION_PX if cell_titles else 0
+    row_h = [max((im.shape[0] for im in r if im is not None), default=0) + cap for r in images]
+    head = TITLE_PX + (CAPTION_PX if column_titles else 0)
+    left = (
+        int(max(_measure(t, LABEL_FONT) for t in row_titles)) + 2 * LABEL_PAD_PX
+        if row_titles
+        else 0
+    )
     width, height = left + sum(col_w), head + sum(row_h)
-    width = max(width, int(TITLE_CHAR_PX * len(title)) + 40)  # room for the whole title
+    width = max(width, int(_measure(title, TITLE_FONT)) + 2 * LABEL_PAD_PX)
     fig = Figure(figsize=(width / 100, height / 100), dpi=100, facecolor="white")
     FigureCanvasAgg(fig)
-    fig.text(0.5, 1 - 0.5 * TITLE_PX / height, title, ha="center", va="center", fontsize=14)
+    fig.text(0.5, 1 - 0.5 * TITLE_PX / height, title, ha="center", va="center", fontsize=TITLE_FONT)
     y = height - head
     pad = (width - left - sum(col_w)) // 2  # centres the panels under a wider title
-    left += pad
     for r, row in enumerate(images):
         y -= row_h[r]
-        x = left
+        x = left + pad
         if row_titles:
             fig.text(
-                (pad + 0.5 * LABEL_PX) / width,
+                (pad + left - LABEL_PAD_PX) / width,
                 (y + 0.5 * row_h[r]) / height,
                 row_titles[r],
-                ha="center",
+                ha="right",
                 va="center",
-                fontsize=11,
-                rotation=0,
-                wrap=True,
+                fontsize=LABEL_FONT,
             )
         for c, im in enumerate(row):
             if im is not None:
                 h, w = im.shape[:2]
                 x_c = x + (col_w[c] - w) // 2  # centred in its cell
-                y_c = y + (row_h[r] - h) // 2
+                y_c = y + (row_h[r] - cap - h) // 2
                 ax = fig.add_axes((x_c / width, y_c / height, w / width, h / height))
                 ax.imshow(im, interpolation="nearest")
                 ax.set_axis_off()
+                if cell_titles and c < len(cell_titles[r]):
+                    fig.text(
+                        (x + 0.5 * col_w[c]) / width,
+                        (y + row_h[r] - 0.5 * cap) / height,
+                        cell_titles[r][c],
+                        ha="center",
+                        va="center",
+                        fontsize=LABEL_FONT,
+                    )
             x += col_w[c]
-    x = left
+    x = left + pad
     for c, t in enumerate(column_titles):
         fig.text(
             (x + 0.5 * col_w[c]) / width,
-            1 - (TITLE_PX + 12) / height,
+            1 - (TITLE_PX + 0.5 * CAPTION_PX) / height,
             t,
             ha="center",
             va="center",
-            fontsize=12,
+            fontsize=LABEL_FONT + 1,
         )
         x += col_w[c]
     tmp = _tmp_png(path.parent, path.stem)
@@ -160,18 +200,38 @@ def _aligned_eigenvector(
     return -phi if agreement < 0 else phi
 
 
-def resolve_up(mesh: Any, up: str) -> str:
-    """``up``, or for ``"auto"`` the axis along which the mesh's bounding box is longest (for
-    data sets whose files are not consistently oriented, such as SHREC 2007)."""
+def resolve_up(mesh: Any, up: str, *, path: str | Path | None = None) -> str:
+    """``up`` as given, or for ``"auto"`` the direction :func:`spectralpose.orientation.
+    detect_up` finds (file format's convention, four legs, longest axis), e.g. ``"+y"``."""
     if up != "auto":
         return up
-    extent = np.ptp(np.asarray(mesh.vertices), axis=0)
-    return "xyz"[int(np.argmax(extent))]
+    from .orientation import detect_up
+
+    return detect_up(mesh, path=path).up
+
+
+def orientations(
+    meshes: Sequence[Any], paths: Sequence[str | Path | None] | None, up: str
+) -> list[Any]:
+    """One :class:`~spectralpose.orientation.UpDecision` per mesh: ``up`` as given (rule
+    ``"given"``), or for ``"auto"`` :func:`~spectralpose.orientation.detect_ups` over the poses
+    (written to ``result.json`` as ``summary.orientation`` and shown in the report)."""
+    from .orientation import UpDecision, detect_ups
+
+    if up != "auto":
+        sign = -1 if up.startswith("-") else 1
+        return [
+            UpDecision(up[-1], sign, "given", "--up on the command line")  # type: ignore[arg-type]
+            for _ in meshes
+        ]
+    return detect_ups(list(meshes), paths=paths)
 
 
 def _rolled(vertices: np.ndarray, up: str) -> np.ndarray:
-    """Coordinates with ``up`` as the third axis (a cyclic permutation: a rotation)."""
-    return np.roll(np.asarray(vertices), 2 - "xyz".index(up), axis=1)
+    """Coordinates with ``up`` as the third axis (a cyclic permutation: a rotation; a negative
+    up adds a half turn about the new y axis), as :func:`spectralpose.render` draws them."""
+    v = np.roll(np.asarray(vertices), 2 - "xyz".index(up[-1]), axis=1)
+    return v * np.array([-1.0, 1.0, -1.0]) if up.startswith("-") else v
 
 
 def write_figures(
@@ -184,9 +244,12 @@ def write_figures(
     skeleton: Any = None,
     joints: Any = None,
     eigenfunctions: Sequence[int] = (3, 5, 10),
-    up: str = "z",
+    up: str | Sequence[str] = "auto",
 ) -> tuple[dict[str, str], list[str]]:
     """Draw the pictures of a result folder and write the coloured PLYs.
+
+    ``up``: one direction for every mesh (``"x"``, ``"-z"``, ..., or ``"auto"``: detected
+    per mesh), or a sequence with one direction per mesh (e.g. from :func:`orientations`).
 
     Returns the figures (key → path relative to ``out``) and the PLY paths.
     """
@@ -200,11 +263,25 @@ def write_figures(
     figures: dict[str, str] = {}
     plys: list[str] = []
     reference = 0 if analysis is None else analysis.parameters.reference
+    ups = [up] * len(meshes) if isinstance(up, str) else list(up)
+    if len(ups) != len(meshes):
+        raise ValueError(
+            f"up: one direction per mesh expected (got {len(ups)} for {len(meshes)} meshes); "
+            "pass one string or a list as long as meshes"
+        )
+    ups = [resolve_up(m, u) for m, u in zip(meshes, ups, strict=True)]
 
     # Fig. 2: eigenfunctions on every pose
     k = min(s.k for s in spectra)
     idx = [int(j) for j in eigenfunctions if 0 < int(j) < k]
     if idx:
+        from .render import SIDE_PX, front_aspect
+
+        # panels as large as EIGEN_PANEL_PX allows within MAX_WIDTH_PX for the widest pose
+        label_px = max(_measure(str(n), LABEL_FONT) for n in names) + 2 * LABEL_PAD_PX
+        widest = max(front_aspect(m, u) for m, u in zip(meshes, ups, strict=True))  # type: ignore[arg-type]
+        room = (MAX_WIDTH_PX - label_px) / len(idx) - SIDE_PX
+        eigen_px = max(64, min(EIGEN_PANEL_PX, int(room / widest)))
         grid = []
         for p, mesh in enumerate(meshes):
             row = []
@@ -222,8 +299,8 @@ def write_figures(
                     vmax=a,
                     colormap="RdBu_r",
                     label=f"φ{j}",
-                    up=resolve_up(mesh, up),  # type: ignore[arg-type]
-                    size=EIGEN_PANEL_PX,
+                    up=ups[p],  # type: ignore[arg-type]
+                    size=eigen_px,
                 )
                 row.append(panel)
             grid.append(row)
@@ -245,7 +322,7 @@ def write_figures(
     if analysis is not None:
         mesh_dir = out / "meshes"
         mesh_dir.mkdir(exist_ok=True)
-        ref_up = resolve_up(analysis.reference, up)
+        ref_up = ups[reference]
         for written in render_analysis(analysis, fig_dir, up=ref_up, size=PANEL_PX):  # type: ignore[arg-type]
             written = Path(written)
             if written.suffix == ".ply":
@@ -261,17 +338,19 @@ def write_figures(
                 analysis.labels_on(p),
                 panel,
                 views=("front",),
-                legend=p == len(analysis.meshes) - 1,
-                up=resolve_up(mesh, up),  # type: ignore[arg-type]
+                legend=True,
+                up=ups[p],  # type: ignore[arg-type]
                 size=EIGEN_PANEL_PX,
             )
             row.append(panel)
+        wrapped = _wrap(row, MAX_WIDTH_PX)
+        it = iter(names)
         _compose(
-            [row],
+            wrapped,
             fig_dir / "parts_poses.png",
             title=f"{analysis.n_parts} rigid parts carried to every pose "
-            "(articulated bands in grey)",
-            column_titles=list(names),
+            "(articulated bands in grey; legends: share of each pose's area)",
+            cell_titles=[[next(it) for _ in r] for r in wrapped],
         )
         figures["parts_poses"] = "figures/parts_poses.png"
 
@@ -280,7 +359,7 @@ def write_figures(
         from .skeleton import draw_skeleton
 
         ref_mesh = meshes[reference]
-        vert = resolve_up(ref_mesh, up)
+        vert = ups[reference]
         mesh_up = Mesh.from_arrays(_rolled(ref_mesh.vertices, vert), ref_mesh.faces, name="view")
         skel_up = dataclasses.replace(skeleton, nodes=_rolled(skeleton.nodes, vert))
         joints_up = (
@@ -382,6 +461,7 @@ def write_item_report(out: Path, doc: dict[str, Any]) -> Path:
         f"spectralpose {_e(doc['spectralpose'])} · {_e(doc['created'])}</p>"
     )
     rows: list[list[object]] = []
+    orient = s.get("orientation") or []
     for i, inp in enumerate(doc["inputs"]):
         row: list[object] = [
             _e(inp["name"]) + (" (reference)" if i == s["reference"] and len(names) > 1 else ""),
@@ -391,10 +471,15 @@ def write_item_report(out: Path, doc: dict[str, Any]) -> Path:
         ]
         if doc["kind"] == "model":
             row.append(_fmt(s["shape_dna_distance"][i], 3))
+        if orient:
+            o = orient[i]
+            row.append(f"<b>{_e(o['up'])}</b> ({_e(o['rule'])}: {_e(o['detail'])})")
         rows.append(row)
     header = ["pose", "file", "vertices", "faces"]
     if doc["kind"] == "model":
         header.append("Shape-DNA distance to reference (relative)")
+    if orient:
+        header.append("up in the pictures (rule: evidence)")
     parts += ["<h2>Inputs</h2>", _table(rows, header)]
 
     summary_rows: list[list[object]] = []
@@ -403,7 +488,10 @@ def write_item_report(out: Path, doc: dict[str, Any]) -> Path:
             ["articulation signal", _e(s["signal"])],
             ["threshold (Otsu)", _fmt(s["threshold"])],
             ["rigid parts", s["n_parts"]],
-            ["articulated area fraction", _fmt(s["articulated_fraction"], 3)],
+            [
+                "articulated share of the area (legend: “articulated”)",
+                f"{100 * s['articulated_fraction']:.1f} %",
+            ],
         ]
         seg = s.get("segmentation")
         if seg:
