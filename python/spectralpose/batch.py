@@ -157,7 +157,11 @@ class BatchParameters:
             raise ValueError(f"k_smooth: must be positive or None (got {self.k_smooth})")
         check_choice("curvature_smoothing", self.curvature_smoothing, ("heat", "scalar"))
         check_choice("signal", self.signal, ("curvature_range", "rigidity_residual"))
-        check_choice("up", self.up, UP_CHOICES)
+        if self.up not in UP_CHOICES:
+            raise ValueError(
+                f"up: unknown axis {self.up!r}; pass one of {', '.join(UP_CHOICES)} ('auto': "
+                "detected per mesh, spectralpose.orientation)"
+            )
 
     def to_json(self) -> dict[str, Any]:
         d = asdict(self)
