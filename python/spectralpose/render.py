@@ -737,7 +737,11 @@ def render_parts(
         from matplotlib.patches import Patch
 
         handles = [
-            Patch(facecolor=rgb, edgecolor="none", label=text)
+            Patch(
+                facecolor=(float(rgb[0]), float(rgb[1]), float(rgb[2])),
+                edgecolor="none",
+                label=text,
+            )
             if rgb is not None
             else Patch(color="none", label=text)
             for text, rgb in entries
