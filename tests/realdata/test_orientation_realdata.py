@@ -3,12 +3,12 @@
 The table was built by looking at each mesh drawn with x, y and z up (front and side views) and
 writing down the direction in which a person sees it the right way up: standing on its feet,
 sitting, a face looking ahead. It is kept here, never in the library (the library has one set of
-rules: :mod:`spectralpose.orientation`). Left out, because they have no up a person agrees on:
+rules: :mod:`spectralpose.viz.orientation`). Left out, because they have no up a person agrees on:
 SHREC 2007's octopuses (121-125; their tentacles spread every way), pliers (201-205) and hands
 (181-185; a hand lies or is raised). CraGL's cube and cylinder are bars lying down: y or z up
 are both right (their rig bends them in the x-y and x-z planes), x (the bar on its end) is not.
 
-The detection runs as the batch runs it: :func:`~spectralpose.orientation.detect_ups` over the
+The detection runs as the batch runs it: :func:`~spectralpose.viz.orientation.detect_ups` over the
 files of one item (a model's poses; a SHREC 2007 class), each file's suffix given.
 """
 
@@ -18,9 +18,9 @@ import warnings
 
 import pytest
 
-from spectralpose.io import load_mesh
-from spectralpose.orientation import detect_ups
-from spectralpose.render import render_parts
+from spectralpose.mesh.io import load_mesh
+from spectralpose.viz.orientation import detect_ups
+from spectralpose.viz.render import render_parts
 from tests.conftest import require_data
 
 #: Direction (or accepted directions) in which each family stands, by eye.

@@ -1,4 +1,4 @@
-"""spectralpose.orientation: the rules on procedural figures, the sharing over a model's poses,
+"""spectralpose.viz.orientation: the rules on procedural figures, the sharing over a model's poses,
 the errors; and spectralpose.render drawing a negative up the right way round."""
 
 from __future__ import annotations
@@ -8,9 +8,9 @@ import pytest
 from matplotlib.image import imread
 
 from spectralpose.mesh import Mesh
-from spectralpose.orientation import detect_up, detect_ups
-from spectralpose.render import SIDE_PX, render_scalar
 from spectralpose.samples import figure_poses
+from spectralpose.viz.orientation import detect_up, detect_ups
+from spectralpose.viz.render import SIDE_PX, render_scalar
 
 RESOLUTION = 26
 

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from spectralpose.io import save_mesh
+from spectralpose.mesh.io import save_mesh
 from spectralpose.samples import figure_poses
 
 #: Coarse sample poses: the pipeline in seconds.

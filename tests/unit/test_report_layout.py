@@ -15,11 +15,11 @@ from matplotlib.figure import Figure
 from matplotlib.image import imread
 from matplotlib.text import Text
 
-from spectralpose.analysis import PoseAnalysis
-from spectralpose.batch import BatchParameters, analyze_files
-from spectralpose.io import save_mesh
-from spectralpose.report import MAX_WIDTH_PX
+from spectralpose.mesh.io import save_mesh
+from spectralpose.pipeline import BatchParameters, analyze_files
+from spectralpose.pose.analysis import PoseAnalysis
 from spectralpose.samples import figure_poses
+from spectralpose.viz.report import MAX_WIDTH_PX
 
 #: Coarse poses (~2.4k vertices), five of them so that the per-pose figure needs two rows.
 RESOLUTION, N_POSES = 26, 5

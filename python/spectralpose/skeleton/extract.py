@@ -39,10 +39,12 @@ import networkx as nx
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .._arrays import readonly
+from .._files import savez_atomic
 from ..errors import MeshQualityWarning, SpectralPoseError
-from ..mesh import Mesh
-from ..spectrum import Spectrum, laplace_spectrum
-from .isocontour import _readonly, as_field, halfedges_of
+from ..mesh.gate import Mesh
+from ..spectral.spectrum import Spectrum, laplace_spectrum
+from .isocontour import as_field, halfedges_of
 from .reeb import ReebGraph, reeb_graph
 from .shrink import shrink
 
@@ -226,7 +228,7 @@ class Skeleton:
 
     def to_obj(self, path: str | Path) -> Path:
         """Write the skeleton as an OBJ polyline (``v`` per node, ``l`` per edge)."""
-        from ..io import save_polyline
+        from ..mesh.io import save_polyline
 
         return save_polyline(path, self.nodes, self.edges, comment="spectralpose skeleton")
 
@@ -235,7 +237,7 @@ class Skeleton:
         path = Path(path)
         if path.suffix != ".npz":
             path = path.with_suffix(".npz")
-        np.savez(
+        savez_atomic(
             path,
             nodes=self.nodes,
             edges=self.edges,
@@ -252,13 +254,13 @@ class Skeleton:
     def load(cls, path: str | Path) -> Skeleton:
         with np.load(Path(path), allow_pickle=False) as d:
             return cls(
-                _readonly(d["nodes"]),
-                _readonly(d["edges"]),
-                _readonly(d["node_of_vertex"]),
-                _readonly(d["node_kind"]),
-                _readonly(d["node_value"]),
-                _readonly(d["field"]),
-                _readonly(d["shrunk"]),
+                readonly(d["nodes"]),
+                readonly(d["edges"]),
+                readonly(d["node_of_vertex"]),
+                readonly(d["node_kind"]),
+                readonly(d["node_value"]),
+                readonly(d["field"]),
+                readonly(d["shrunk"]),
                 json.loads(str(d["info"])),
             )
 
@@ -670,12 +672,12 @@ def _build(
     }
     log.debug("skeleton: %s", info)
     return Skeleton(
-        nodes=_readonly(nodes),
-        edges=_readonly(e),
-        node_of_vertex=_readonly(node_of_vertex),
-        node_kind=_readonly(kinds.astype("U8")),
-        node_value=_readonly(node_value),
-        field=_readonly(full_field),
-        shrunk=_readonly(full_shrunk),
+        nodes=readonly(nodes),
+        edges=readonly(e),
+        node_of_vertex=readonly(node_of_vertex),
+        node_kind=readonly(kinds.astype("U8")),
+        node_value=readonly(node_value),
+        field=readonly(full_field),
+        shrunk=readonly(full_shrunk),
         info=info,
     )

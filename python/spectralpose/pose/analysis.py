@@ -18,6 +18,11 @@ import numpy as np
 from scipy.spatial import cKDTree
 from threadpoolctl import threadpool_limits
 
+from .._files import savez_atomic
+from ..errors import MeshQualityWarning, SpectralPoseWarning, check_choice
+from ..mesh.gate import Mesh
+from ..spectral.dna import shape_dna, shape_dna_distance
+from ..spectral.spectrum import LaplaceOperator, Spectrum
 from .correspondence import (
     DEFAULT_SCHEDULES,
     Correspondence,
@@ -26,11 +31,7 @@ from .correspondence import (
     spectral_correspondence,
 )
 from .curvature import mean_curvature, smoothed_mean_curvature
-from .dna import shape_dna, shape_dna_distance
-from .errors import MeshQualityWarning, SpectralPoseWarning, check_choice
-from .mesh import Mesh
 from .rigidity import otsu_threshold, rigid_fit_residuals, segment_parts
-from .spectrum import LaplaceOperator, Spectrum
 
 __all__ = ["AnalysisParameters", "MapQualityWarning", "PoseAnalysis", "analyze_poses"]
 
@@ -240,10 +241,7 @@ class PoseAnalysis:
             "timings": self.timings,
         }
         arrays["meta"] = np.array(json.dumps(meta, sort_keys=True))
-        tmp = path.with_name(path.name + ".tmp.npz")
-        # numpy's stub lets **kwds match allow_pickle: bool
-        np.savez_compressed(tmp, **arrays)  # type: ignore[arg-type]
-        tmp.replace(path)
+        savez_atomic(path, compressed=True, **arrays)
         return path
 
     @classmethod
@@ -288,7 +286,7 @@ class PoseAnalysis:
         """Share of the reference's surface *area* on the articulated bands (Voronoi vertex
         areas; ``summary.articulated_fraction`` in ``result.json``, the legend's "articulated"
         entry). ``articulated.mean()`` is the share of the *vertices*, a different number."""
-        from ._igl import voronoi_mass
+        from .._igl import voronoi_mass
 
         mass = voronoi_mass(self.reference.vertices, self.reference.faces)
         return float(mass[self.articulated].sum() / mass.sum())
@@ -296,7 +294,7 @@ class PoseAnalysis:
     @property
     def part_area_fractions(self) -> np.ndarray:
         """(n_parts,) share of the reference's surface area of each rigid part ``0..P-1``."""
-        from ._igl import voronoi_mass
+        from .._igl import voronoi_mass
 
         mass = voronoi_mass(self.reference.vertices, self.reference.faces)
         rigid = self.parts >= 0

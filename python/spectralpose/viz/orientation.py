@@ -31,7 +31,7 @@ from typing import Literal
 
 import numpy as np
 
-from .mesh import Mesh
+from ..mesh import Mesh
 
 __all__ = ["LEGS", "LEG_AREA", "LOW_FRACTION", "RULES", "UpDecision", "detect_up", "detect_ups"]
 

@@ -38,14 +38,14 @@ from typing import TYPE_CHECKING, Literal, cast
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .io import save_mesh
-from .mesh import Mesh
+from ..mesh.gate import Mesh
+from ..mesh.io import save_mesh
 
 if TYPE_CHECKING:
     from matplotlib.colors import Colormap
     from matplotlib.figure import Figure
 
-    from .analysis import PoseAnalysis
+    from ..pose.analysis import PoseAnalysis
 
 __all__ = [
     "VIEWS",
@@ -365,7 +365,7 @@ def save_colored_ply(path: str | Path, mesh: Mesh, values_or_colors: np.ndarray)
     if p.suffix.lower() != ".ply":
         raise ValueError(
             f"path: a coloured mesh is written as PLY (got suffix {p.suffix!r} in {str(p)!r}); "
-            "name the file *.ply, or use spectralpose.io.save_mesh for OBJ/OFF"
+            "name the file *.ply, or use spectralpose.save_mesh for OBJ/OFF"
         )
     arr = np.asarray(values_or_colors)
     colors = (
@@ -628,7 +628,7 @@ def render_scalar(
         Label of the colour bar (default "value").
     up : {"x", "y", "z", "-x", "-y", "-z"}, default "z"
         The mesh's vertical axis (``"-y"``: the negative side up; ``"+y"`` = ``"y"``).
-        :func:`spectralpose.orientation.detect_up` finds it for a mesh file.
+        :func:`spectralpose.viz.orientation.detect_up` finds it for a mesh file.
     align : bool, default True
         Turn the mesh about the vertical so its broadest horizontal extent faces "front".
     size : int, default 400
@@ -804,7 +804,7 @@ def part_area_shares(mesh: Mesh, parts: np.ndarray) -> tuple[np.ndarray, np.ndar
     ValueError
         If ``parts`` has the wrong shape or dtype or labels below -1.
     """
-    from ._igl import voronoi_mass
+    from .._igl import voronoi_mass
 
     mesh = _check_mesh(mesh)
     labels = _check_parts(parts, mesh.n_vertices)
@@ -840,7 +840,8 @@ def render_analysis(
     up: UpAxis = "z",
     size: int = 320,
 ) -> list[Path]:
-    """Write the pictures and coloured meshes of a :class:`~spectralpose.analysis.PoseAnalysis`.
+    """Write the pictures and coloured meshes of a
+    :class:`~spectralpose.pose.analysis.PoseAnalysis`.
 
     On the reference pose (paper Figs. 4 and 8): ``curvature.png`` (three rows: minimum,
     maximum and range of the mean curvature over the poses, each equalized),
@@ -862,12 +863,12 @@ def render_analysis(
     list of Path
         The three PNGs, then the PLYs pose by pose (range, parts).
     """
-    from .analysis import PoseAnalysis
+    from ..pose.analysis import PoseAnalysis
 
     if not isinstance(analysis, PoseAnalysis):
         raise TypeError(
             f"analysis: expected a PoseAnalysis (got {type(analysis).__name__}); run "
-            "spectralpose.analysis.analyze_poses or PoseAnalysis.load first"
+            "spectralpose.analyze_poses or PoseAnalysis.load first"
         )
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)

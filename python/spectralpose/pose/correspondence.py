@@ -27,9 +27,9 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 from scipy.spatial import cKDTree
 
-from .embedding import unit_area_basis
-from .mesh import Mesh
-from .spectrum import Spectrum
+from ..mesh.gate import Mesh
+from ..spectral.embedding import unit_area_basis
+from ..spectral.spectrum import Spectrum
 
 __all__ = [
     "Correspondence",
@@ -231,7 +231,7 @@ def map_orientation(reference_mesh: Mesh, pose_mesh: Mesh, match: np.ndarray) ->
     Intrinsic symmetries (left/right) map a surface onto itself *reversing* orientation, so
     this tells a mirrored map from a direct one without any registration.
     """
-    from .curvature import vertex_normals
+    from ..mesh.geometry import vertex_normals
 
     f = reference_mesh.faces
     y = pose_mesh.vertices[match[f]]  # (m, 3, 3)
