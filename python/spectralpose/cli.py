@@ -2,8 +2,9 @@
 
 Exit codes: 0 success, 1 the analysis (or some input) failed, 2 usage error. Errors are one line
 on stderr (``error: <type>: <message>``); ``--debug`` adds the traceback. Progress bars go to
-stderr (``--quiet`` turns them off), ``--json`` prints one JSON object on stdout. Only this
-module prints.
+stderr when it is a terminal (``--progress``/``--no-progress`` decide otherwise, ``--quiet``
+turns them off with the warnings), ``--json`` prints one JSON object on stdout. Messages name
+the files as the user passed them. Only this module prints.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from . import __version__
 from .errors import SpectralPoseError
 from .mesh.gate import Mesh
 from .mesh.io import SUPPORTED_EXTENSIONS as MESH_SUFFIXES
+from .pipeline.parameters import UP_CHOICES
 from .spectral.dna import shape_dna, shape_dna_distances
 from .spectral.spectrum import laplace_spectrum
 
@@ -171,15 +173,39 @@ class _UsageError(Exception):
     """A command-line mistake found after parsing (exit code 2)."""
 
 
-def _progress_bar(total: int, *, quiet: bool, unit: str):
-    """A tqdm bar on stderr (None when quiet or tqdm is missing)."""
-    if quiet:
+def _wants_progress(args: argparse.Namespace) -> bool:
+    """``--progress``/``--no-progress`` as given; by default a bar only when stderr is a
+    terminal (in a log file, tqdm's redraws pile up as lines); never with ``--quiet``."""
+    if getattr(args, "quiet", False):
+        return False
+    chosen = getattr(args, "progress", None)
+    if chosen is not None:
+        return bool(chosen)
+    isatty = getattr(sys.stderr, "isatty", None)
+    return bool(isatty and isatty())
+
+
+def _progress_bar(total: int, *, show: bool, unit: str):
+    """A tqdm bar on stderr (None when not shown or tqdm is missing)."""
+    if not show:
         return None
     try:
         from tqdm import tqdm
     except ImportError:  # pragma: no cover - tqdm is a dependency; degrade to no bar
         return None
-    bar = tqdm(total=total, file=sys.stderr, unit=unit, dynamic_ncols=True, leave=False)
+    isatty = getattr(sys.stderr, "isatty", None)
+    terminal = bool(isatty and isatty())
+    # forced onto a file (--progress): redraw rarely, each redraw is a line in the log
+    bar = tqdm(
+        total=total,
+        file=sys.stderr,
+        unit=unit,
+        dynamic_ncols=terminal,
+        leave=False,
+        mininterval=0.1 if terminal else 30.0,
+    )
+    if not terminal:
+        return bar
     # a step can take minutes (the correspondence of 10 poses): keep the elapsed time ticking
     stop = threading.Event()
 
@@ -259,7 +285,7 @@ def _run_analysis(paths: list[str], out_dir: Path, args: argparse.Namespace, par
     from .pipeline import analyze_files, analyze_steps
 
     steps = analyze_steps(len(paths), figures=params.figures)
-    bar = _progress_bar(len(steps), quiet=args.quiet, unit="step")
+    bar = _progress_bar(len(steps), show=_wants_progress(args), unit="step")
     seen: list[str] = []
 
     def progress(name: str) -> None:
@@ -288,6 +314,13 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     out_dir = Path(args.output)
     doc = _run_analysis(paths, out_dir, args, params)
     _print_warnings(doc, args.quiet)
+    if n == 1 and not args.quiet:
+        print(
+            f"note: one pose given ({paths[0]}): the rigidity analysis (rigid parts, articulated "
+            "area, bending joints) needs 2 or more poses of one model and was skipped; computed "
+            "the spectrum, Shape-DNA and skeleton. Pass the other poses as more POSE_FILEs.",
+            file=sys.stderr,
+        )
     if args.json:
         print(_json({**doc, "out": str(out_dir), "report": str(out_dir / "index.html")}))
     else:
@@ -322,7 +355,7 @@ def _cmd_batch(args: argparse.Namespace) -> int:
             err = rec["error"]
             lines.append(f"failed: {rec['item']}: {err['type']}: {err['message']}")
         for f in rec.get("failed_inputs", []):
-            lines.append(f"failed: {rec['item']}: {f['path']}: {f['type']}: {f['message']}")
+            lines.append(f"{rec['status']}: {rec['item']}: {_skipped(f, args.folder)}")
         for line in lines:  # errors are printed even with --quiet
             (bar.write(line, file=sys.stderr) if bar is not None else print(line, file=sys.stderr))
         if bar is not None:
@@ -331,7 +364,7 @@ def _cmd_batch(args: argparse.Namespace) -> int:
 
     def on_items(n_items: int) -> None:
         nonlocal bar
-        bar = _progress_bar(n_items, quiet=args.quiet, unit="item")
+        bar = _progress_bar(n_items, show=_wants_progress(args), unit="item")
 
     try:
         result = run_batch(
@@ -355,13 +388,7 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     if args.json:
         print(_json({**batch_doc, "out": str(out_dir), "report": str(out_dir / "index.html")}))
     else:
-        print(
-            f"{batch_doc['n_items']} items ({batch_doc['n_meshes']} meshes): "
-            f"{batch_doc['n_ok']} ok, {batch_doc['n_partial']} partial, "
-            f"{batch_doc['n_failed']} failed ({batch_doc['n_failed_files']} files), "
-            f"{batch_doc['n_items'] - batch_doc['n_computed']} from an earlier run; "
-            f"{batch_doc['wall_seconds']:.1f} s, {batch_doc['meshes_per_minute']:.1f} meshes/min"
-        )
+        print(_batch_line(batch_doc))
         for norm, sc in (batch_doc.get("retrieval") or {}).items():
             print(
                 f"Shape-DNA retrieval ({norm}): NN {sc['nearest_neighbor']:.3f}  first tier "
@@ -371,6 +398,40 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         print(f"summary: {out_dir / 'summary.jsonl'}")
         print(f"report: {out_dir / 'index.html'}")
     return 0 if result.ok else 1
+
+
+def _skipped(failed: dict, folder: str) -> str:
+    """``"off/126.off skipped (MeshFileError: file is empty ...)"``: a file left out of its
+    model, named relative to the batch folder (its message without the path it starts with)."""
+    path = Path(failed["path"])
+    try:
+        shown = path.relative_to(folder).as_posix()
+    except ValueError:
+        shown = str(path)
+    message = failed["message"]
+    if message.startswith(f"{failed['path']}: "):
+        message = message[len(failed["path"]) + 2 :]
+    return f"{shown} skipped ({failed['type']}: {message})"
+
+
+def _batch_line(b: dict) -> str:
+    """The batch's counts in one line: items by status (they add up to the items), then files
+    (analysed + not analysed + taken from an earlier run = the meshes found)."""
+    n_reused = b["n_items"] - b["n_computed"]
+    line = (
+        f"{b['n_items']} items: {b['n_ok']} ok, {b['n_partial']} partial, {b['n_failed']} "
+        f"failed"
+        + (f" ({n_reused} from an earlier run)" if n_reused else "")
+        + f"; {b['n_meshes']} files: {b['n_analysed']} analysed"
+    )
+    if b["n_reused_files"]:
+        line += f", {b['n_reused_files']} from an earlier run"
+    if b["n_failed_files"]:
+        line += (
+            f", {b['n_failed_files']} not analysed ({b['n_files_in_failed_items']} in failed "
+            f"items, {b['n_files_left_out']} left out of partial items)"
+        )
+    return line + f"; {b['wall_seconds']:.1f} s, {b['meshes_per_minute']:.1f} meshes/min"
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
@@ -473,7 +534,7 @@ def _add_analysis_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--reference", type=int, default=0, help="index of the reference pose")
     p.add_argument(
         "--up",
-        choices=("auto", "x", "y", "z", "-x", "-y", "-z"),
+        choices=UP_CHOICES,
         default="auto",
         help="vertical axis of the meshes, for the pictures (auto: OBJ's +y convention, "
         "four legs, else the longest extent; the choice is in the report)",
@@ -481,8 +542,18 @@ def _add_analysis_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-figures", action="store_true", help="skip PNGs and coloured PLYs")
 
 
+def _add_progress_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--progress",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="progress bar on stderr (default: only when stderr is a terminal)",
+    )
+
+
 def _add_output_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no warnings")
+    _add_progress_option(p)
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.add_argument("--debug", action="store_true", help="show tracebacks of errors")
 
@@ -548,6 +619,7 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--n", type=int, default=8, help="number of eigenvalues (λ_0 included)")
     m.add_argument("--jobs", type=int, default=None, help="worker processes (default: CPUs, ≤4)")
     m.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    _add_progress_option(m)
     m.set_defaults(func=_cmd_demo, debug=False, json=False)
     return p
 

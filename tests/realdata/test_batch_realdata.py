@@ -25,8 +25,9 @@ pytestmark = [pytest.mark.realdata, pytest.mark.slow]
 
 #: A cheaper curvature low-pass than the paper's 130 (the runs stay at minutes, not tens).
 ARGS = ["--group-by", "shrec07", "--k-smooth", "30", "--up", "auto", "--quiet"]
-#: Classes of the 30 models present (SHREC07 class = (N - 1) // 20 + 1).
-CLASSES = {"class01": 10, "class07": 5, "class09": 5, "class10": 5, "class11": 5}
+#: Classes of the 30 models present (SHREC07 class (N - 1) // 20 + 1, named as in the
+#: Princeton README: 1 human, 7 octopus, 9 teddy, 10 hand, 11 plier).
+CLASSES = {"human": 10, "octopus": 5, "teddy": 5, "hand": 5, "plier": 5}
 #: Bad files injected next to the humans (class 1 holds ids 1-20) and the error each reports.
 BAD_IN_CLASS = {
     "11.off": "MeshFileError",  # empty
@@ -34,7 +35,7 @@ BAD_IN_CLASS = {
     "13.off": "InvalidMeshError",  # non-manifold edge
     "14.off": "InvalidMeshError",  # NaN coordinate
 }
-#: A class made of one garbage file only: its item fails.
+#: A class made of one garbage file only (381-400: fourleg): its item fails.
 BAD_ALONE = "381.off"
 
 
@@ -116,13 +117,18 @@ def test_shrec07_batch_items_bad_files_and_ground_truth(reference_run):
     assert proc.returncode == 1, proc.stderr  # bad files were injected
     report_throughput("--jobs 2", out)
     recs = records(out)
-    assert set(recs) == {*CLASSES, "class20"}
-    human = recs["class01"]
+    assert set(recs) == {*CLASSES, "fourleg"}
+    assert list(recs) == ["human", "octopus", "teddy", "hand", "plier", "fourleg"]  # class order
+    human = recs["human"]
     assert human["status"] == "partial"
     reasons = {Path(f["path"]).name: f["type"] for f in human["failed_inputs"]}
     assert reasons == BAD_IN_CLASS
-    assert recs["class20"]["status"] == "failed"
-    assert recs["class20"]["error"]["type"] == "MeshFileError"
+    assert recs["fourleg"]["status"] == "failed"
+    assert recs["fourleg"]["error"]["type"] == "MeshFileError"
+    # the wording matches the status, and names the files
+    for name, kind in BAD_IN_CLASS.items():
+        assert f"partial: human: {name} skipped ({kind}: " in proc.stderr
+    assert "failed: fourleg: MeshFileError: " in proc.stderr
     for item, n in CLASSES.items():
         doc = json.loads((out / "items" / item / "result.json").read_text())
         assert doc["kind"] == "model" and len(doc["inputs"]) == n
@@ -130,6 +136,9 @@ def test_shrec07_batch_items_bad_files_and_ground_truth(reference_run):
         assert seg is not None and seg["n_poses"] == n  # Princeton ground truth picked up
         assert 0.0 < seg["rand_index_mean"] <= 1.0
         assert doc["summary"]["skeleton"] is not None
+        # a class holds different models: each file's up is decided alone, never shared
+        assert len(doc["summary"]["orientation"]) == n
+        assert not any("model's pose" in o["detail"] for o in doc["summary"]["orientation"])
         for fig in ("eigenfunctions", "curvature", "parts", "skeleton"):
             path = out / "items" / item / doc["files"]["figures"][fig]
             assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -133,7 +133,7 @@ def test_collect_items_groupings(tmp_path):
 def test_collect_items_shrec07_classes_and_segmentations(tmp_path):
     off = tmp_path / "off"
     off.mkdir()
-    for n in (1, 2, 21, 40, 41):
+    for n in (1, 2, 21, 40, 41, 126, 401):
         save_mesh(off / f"{n}.off", icosphere(1))
     save_mesh(off / "notes.off", icosphere(1))
     (tmp_path / "seg" / "1").mkdir(parents=True)
@@ -141,12 +141,18 @@ def test_collect_items_shrec07_classes_and_segmentations(tmp_path):
         (tmp_path / "seg" / "1" / f"1_{k}.seg").write_text("0\n" * 80)
     ignored: list[str] = []
     items = collect_items(off, group_by="shrec07", on_ignored=ignored.append)
-    assert [(it.id, [Path(p).name for p in it.paths]) for it in items] == [
-        ("class01", ["1.off", "2.off"]),
-        ("class02", ["21.off", "40.off"]),
-        ("class03", ["41.off"]),
+    # named by SHREC07 class (the Princeton README's numbering), in class order
+    assert [(it.id, it.label, [Path(p).name for p in it.paths]) for it in items] == [
+        ("human", "human", ["1.off", "2.off"]),
+        ("cup", "cup", ["21.off", "40.off"]),
+        ("glasses", "glasses", ["41.off"]),
+        ("octopus", "octopus", ["126.off"]),
+        ("class21", "class21", ["401.off"]),  # beyond the track's 400 models
     ]
     assert [len(s) for s in items[0].segmentations] == [2, 0]
+    # a class holds different models (the pictures' up is decided per file); folders hold poses
+    assert not any(it.same_model for it in items)
+    assert all(it.same_model for it in collect_items(off, group_by="folder"))
     assert ignored == ["notes.off: not a SHREC07 'N.off' file; ignored"]
 
 
@@ -262,10 +268,15 @@ def test_bad_pose_of_a_model_fails_alone(tmp_path):
     saved = PoseAnalysis.load(out / "items" / "ring" / "analysis.npz")
     assert saved.parameters.curvature_smoothing == "scalar"  # the option reached the analysis
     assert junk["status"] == "failed" and "none of the 2 files" in junk["error"]["message"]
-    assert proc.stderr.count("failed: ") == 2  # c.off, and the junk group
+    # the wording matches the status; the file is named relative to the batch folder
+    assert proc.stderr.count("failed: ") == 1  # the junk group
+    assert "partial: ring: ring/c.off skipped (MeshFileError: file ends before" in proc.stderr
     batch = json.loads((out / "batch.json").read_text())
     assert (batch["n_ok"], batch["n_partial"], batch["n_failed"]) == (0, 1, 1)
-    assert batch["n_failed_files"] == 2 and batch["n_analysed"] == 2
+    # files: 2 analysed + 1 left out of ring + 2 in the failed junk group = the 5 found
+    assert (batch["n_meshes"], batch["n_analysed"], batch["n_reused_files"]) == (5, 2, 0)
+    assert (batch["n_files_left_out"], batch["n_files_in_failed_items"]) == (1, 2)
+    assert batch["n_failed_files"] == 3
 
 
 def test_cli_batch_exit_code_and_json(tmp_path):

@@ -587,7 +587,7 @@ def test_file_without_faces_fails_the_gate(tmp_path: Path) -> None:
         path = write(tmp_path / name, text)
         with pytest.raises(InvalidMeshError, match=r"faces: no faces \(m = 0\)") as exc:
             load_mesh(path)
-        assert exc.value.__notes__ == [f"while loading {path}"]
+        assert str(exc.value).startswith(f"{path}: faces: no faces")
 
 
 def test_truncated_obj(tmp_path: Path) -> None:
@@ -604,7 +604,27 @@ def test_gate_errors_keep_their_type_and_name_the_file(tmp_path: Path) -> None:
     with pytest.raises(InvalidMeshError, match=r"faces: 1 faces use vertex indices outside") as exc:
         load_mesh(path)
     assert not isinstance(exc.value, MeshFileError)
-    assert exc.value.__notes__ == [f"while loading {path}"]
+    assert str(exc.value).startswith(f"{path}: faces: 1 faces use vertex indices outside")
+    assert not getattr(exc.value, "__notes__", None)  # the file is named once, at the start
+
+
+def test_nan_coordinates_name_the_file_once(tmp_path: Path) -> None:
+    """Issue 15: the error read "... before building the mesh in nan (while loading nan.off)"."""
+    path = write(tmp_path / "nan.off", "OFF\n3 1 0\n0 0 0\n1 0 0\nnan 1 0\n3 0 1 2\n")
+    with pytest.raises(InvalidMeshError) as exc:
+        load_mesh(path)
+    assert str(exc.value) == (
+        f"{path}: vertices: 1 vertices have NaN or infinite coordinates (rows 2); remove or "
+        "repair them before building the mesh"
+    )
+    assert not getattr(exc.value, "__notes__", None)
+
+
+def test_gate_warnings_of_a_file_start_with_the_file(tmp_path: Path) -> None:
+    two = OBJ_OK + "v 5 5 5\nv 6 5 5\nv 5 6 5\nf 1 2 3\nf 4 5 6\n"
+    path = write(tmp_path / "two.obj", two)
+    with pytest.warns(MeshQualityWarning, match=rf"^{re.escape(str(path))}: .*components"):
+        load_mesh(path)
 
 
 # OFF ----------------------------------------------------------------------------------------------
@@ -943,7 +963,7 @@ def test_mutated_files_load_or_fail_cleanly(name: str, edits: list[tuple[str, fl
                 assert str(exc).startswith(f"{path}: ")
                 assert re.search(r"\((.*, )?(line|byte) \d+\)", str(exc))
             except InvalidMeshError as exc:  # parsed, rejected by the gate
-                assert exc.__notes__ == [f"while loading {path}"]
+                assert str(exc).startswith(f"{path}: ")
             else:
                 assert mesh.vertices.dtype == np.float64
                 assert mesh.faces.dtype == np.int64

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import dataclasses
 import logging
 import os
 import re
@@ -18,13 +19,51 @@ from ..errors import SpectralPoseError
 from ..mesh.io import SUPPORTED_EXTENSIONS as MESH_SUFFIXES
 from ..pipeline.stages import safe_id, utc_now
 
-__all__ = ["MESH_SUFFIXES", "BatchError", "BatchItem", "GroupBy", "collect_items", "read_label_tsv"]
+__all__ = [
+    "MESH_SUFFIXES",
+    "SHREC07_CLASSES",
+    "BatchError",
+    "BatchItem",
+    "GroupBy",
+    "collect_items",
+    "read_label_tsv",
+    "shrec07_class",
+]
 
 log = logging.getLogger(__name__)
 
 
 #: SHREC 2007 watertight: 20 models per class, files ``N.off`` numbered from 1.
 SHREC07_CLASS_SIZE = 20
+
+#: The 20 classes of the SHREC 2007 watertight track, in file-number order: model ``N.off``
+#: belongs to class ``SHREC07_CLASSES[(N - 1) // 20]`` (1-20 human, 21-40 cup, ...). Source:
+#: D. Giorgi, S. Biasotti, L. Paraboschi, *SHREC: Shape Retrieval Contest — Watertight Models
+#: Track*, 2007; the same numbering is listed in the README of the Princeton Mesh Segmentation
+#: Benchmark's data (X. Chen, A. Golovinskiy, T. Funkhouser, SIGGRAPH 2009), which leaves out
+#: the spring class (261-280).
+SHREC07_CLASSES = (
+    "human",
+    "cup",
+    "glasses",
+    "airplane",
+    "ant",
+    "chair",
+    "octopus",
+    "table",
+    "teddy",
+    "hand",
+    "plier",
+    "fish",
+    "bird",
+    "spring",
+    "armadillo",
+    "bust",
+    "mech",
+    "bearing",
+    "vase",
+    "fourleg",
+)
 
 
 GroupBy = str  # "folder", "pattern:REGEX", "tsv:FILE" or "shrec07" (None: each file alone)
@@ -48,12 +87,16 @@ class BatchItem:
         Class label (the group, a TSV label or a sub-folder) for the retrieval scores.
     segmentations : tuple of tuple of str
         Ground-truth face segmentation files per path (Princeton ``.seg``), possibly empty.
+    same_model : bool
+        The files are poses of one model (False for a SHREC07 class: different models; the
+        pictures' up is then decided for each file alone).
     """
 
     id: str
     paths: tuple[str, ...]
     label: str | None = None
     segmentations: tuple[tuple[str, ...], ...] = ()
+    same_model: bool = True
 
     @property
     def kind(self) -> Literal["model", "single"]:
@@ -104,6 +147,13 @@ def _tsv_lookup(labels: dict[str, str], rel: str, path: Path) -> str | None:
     return None
 
 
+def shrec07_class(number: int) -> str:
+    """The SHREC07 class of model ``number`` (``N.off``, from 1): ``shrec07_class(126)`` is
+    ``"octopus"``; beyond the 400 models of the track, ``"classKK"``."""
+    c = (number - 1) // SHREC07_CLASS_SIZE
+    return SHREC07_CLASSES[c] if 0 <= c < len(SHREC07_CLASSES) else f"class{c + 1:02d}"
+
+
 def _shrec07_segmentations(folder: Path, number: int) -> tuple[str, ...]:
     """Princeton segmentation files ``N_k.seg`` of model N near a SHREC07/PSB ``off`` folder."""
     for base in (
@@ -137,8 +187,9 @@ def collect_items(
         ``"pattern:REGEX"``: the model is the first capture group (or the group named
         ``model``) of ``re.search(REGEX, relative_path)``; unmatched files are ignored.
         ``"tsv:FILE"``: ``path<TAB>model`` rows (path relative to ``folder``, or a file name);
-        files not listed are ignored. ``"shrec07"``: files ``N.off`` with class
-        ``(N - 1) // 20 + 1``; Princeton segmentation ground truth (``../seg/N/N_k.seg``) is
+        files not listed are ignored. ``"shrec07"``: files ``N.off`` grouped by SHREC07 class
+        (item and label ``human`` for 1-20, ``cup`` for 21-40, ...: :data:`SHREC07_CLASSES`,
+        items in class order); Princeton segmentation ground truth (``../seg/N/N_k.seg``) is
         attached when present; other files are ignored.
         A group of one file is analysed like a single file.
     labels : str or Path, optional
@@ -164,6 +215,7 @@ def collect_items(
     rel = {p: p.relative_to(root).as_posix() for p in files}
     segs: dict[Path, tuple[str, ...]] = {}
     groups: dict[str, list[Path]] = {}
+    rank: dict[str, int] = {}  # sort position of a group (SHREC07: its class number)
     if group_by is None or group_by == "none":
         groups = {}
     elif group_by == "folder":
@@ -204,7 +256,9 @@ def collect_items(
                 ignore(f"{rel[p]}: not a SHREC07 'N.off' file; ignored")
                 continue
             number = int(m.group(1))
-            groups.setdefault(f"class{(number - 1) // SHREC07_CLASS_SIZE + 1:02d}", []).append(p)
+            name = shrec07_class(number)
+            rank[name] = (number - 1) // SHREC07_CLASS_SIZE
+            groups.setdefault(name, []).append(p)
             segs[p] = _shrec07_segmentations(p.parent, number)
     else:
         raise BatchError(
@@ -216,20 +270,18 @@ def collect_items(
     folders = {Path(rel[p]).parent.as_posix() for p in files}
     items: list[BatchItem] = []
     if groups:
-        for key in sorted(groups, key=_natural_key):
+        same_model = group_by != "shrec07"  # a SHREC07 class holds different models
+        for key in sorted(groups, key=lambda k: (rank.get(k, 0), _natural_key(k))):
             ps = groups[key]
-            if len(ps) == 1:
-                p = ps[0]
-                items.append(BatchItem(safe_id(key), (str(p),), key, (segs.get(p, ()),)))
-            else:
-                items.append(
-                    BatchItem(
-                        safe_id(key),
-                        tuple(str(p) for p in ps),
-                        key,
-                        tuple(segs.get(p, ()) for p in ps),
-                    )
+            items.append(
+                BatchItem(
+                    safe_id(key),
+                    tuple(str(p) for p in ps),
+                    key,
+                    tuple(segs.get(p, ()) for p in ps),
+                    same_model,
                 )
+            )
     else:
         for p in files:
             r = rel[p]
@@ -242,9 +294,7 @@ def collect_items(
     for it in items:  # unique ids (a.obj and a.off, or groups whose names sanitize alike)
         n = seen.get(it.id, 0)
         seen[it.id] = n + 1
-        out.append(
-            it if n == 0 else BatchItem(f"{it.id}-{n}", it.paths, it.label, it.segmentations)
-        )
+        out.append(it if n == 0 else dataclasses.replace(it, id=f"{it.id}-{n}"))
     return out
 
 

@@ -11,8 +11,10 @@ so an item folder is either complete or absent), ``OUT/summary.jsonl`` (one JSON
 ``inputs``, ``n_meshes``, ``folder``, ``seconds``, ``timings``, ``error`` (``{"type",
 "message", "traceback"}`` or null), ``failed_inputs`` (``[{"path", "type", "message"}]``),
 ``params_hash``, ``worker``, ``finished``), ``OUT/batch.json``
-(parameters, counts, wall time, throughput), ``OUT/shape_dna.csv``, ``OUT/retrieval.json`` and
-``OUT/index.html``.
+(parameters, counts, wall time, throughput; items: ``n_items`` = ``n_ok`` + ``n_partial`` +
+``n_failed``; files: ``n_meshes`` = ``n_analysed`` + ``n_reused_files`` (``--resume``) +
+``n_failed_files``, the last = ``n_files_in_failed_items`` + ``n_files_left_out``),
+``OUT/shape_dna.csv``, ``OUT/retrieval.json`` and ``OUT/index.html``.
 """
 
 from __future__ import annotations
@@ -100,6 +102,25 @@ class BatchResult:
         )
 
     @property
+    def n_files_in_failed_items(self) -> int:
+        """Mesh files of the items that failed (none of them analysed)."""
+        return sum(r["n_meshes"] for r in self.records if r["status"] == "failed")
+
+    @property
+    def n_files_left_out(self) -> int:
+        """Files left out of the models they belong to (status "partial")."""
+        return sum(len(r.get("failed_inputs", [])) for r in self.records if r["status"] != "failed")
+
+    @property
+    def n_reused_files(self) -> int:
+        """Mesh files analysed by an earlier run (``--resume``), not counted in ``n_analysed``."""
+        return sum(
+            r["n_meshes"] - len(r.get("failed_inputs", []))
+            for r in self.records
+            if not r["computed"] and r["status"] != "failed"
+        )
+
+    @property
     def meshes_per_minute(self) -> float:
         """Mesh files analysed in this run per minute of wall time."""
         return 60.0 * self.n_analysed / self.wall_seconds if self.wall_seconds > 0 else 0.0
@@ -180,6 +201,7 @@ def run_item(
                 label=item.label,
                 digests=digests,
                 skip_bad=True,
+                same_model=item.same_model,
             )
         _install(tmp, final)
         tmp = None
@@ -299,10 +321,15 @@ def run_batch(
         "n_ok": sum(r["status"] == "ok" for r in ordered),
         "n_partial": sum(r["status"] == "partial" for r in ordered),
         "n_failed": sum(r["status"] == "failed" for r in ordered),
-        "n_failed_files": len(result.failures),
+        # the files: n_meshes = n_analysed + n_reused_files + n_failed_files, where
+        # n_failed_files = n_files_in_failed_items + n_files_left_out (of partial items)
+        "n_failed_files": result.n_files_in_failed_items + result.n_files_left_out,
+        "n_files_in_failed_items": result.n_files_in_failed_items,
+        "n_files_left_out": result.n_files_left_out,
         "n_computed": result.n_computed,
         "n_meshes": sum(r["n_meshes"] for r in ordered),
         "n_analysed": result.n_analysed,
+        "n_reused_files": result.n_reused_files,
         "wall_seconds": wall,
         "meshes_per_minute": result.meshes_per_minute,
         "retrieval": retrieval["scores"],

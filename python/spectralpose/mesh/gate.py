@@ -526,24 +526,16 @@ class Mesh:
         ------
         InvalidMeshError
             On any fatal problem; the message lists all of them, the first line in the form
-            ``"<argument>: <what> (<observed>); <fix>"``.
+            ``"<argument>: <what> (<observed>); <fix>"``, after ``"mesh '<name>': "`` when the
+            mesh has a name (:func:`~spectralpose.mesh.io.load_mesh` puts the file there).
 
         Warns
         -----
         MeshQualityWarning
             Once per recoverable problem (components, unreferenced or bow-tie vertices,
-            inconsistent orientation).
+            inconsistent orientation), named like the errors.
         """
-        report, v, f = _check(vertices, faces)
-        where = f" in {name}" if name else ""
-        if report.errors or v is None or f is None:
-            lines = [p.message for p in report.errors]
-            head = lines[0] + where
-            rest = "".join(f"\n  also: {line}" for line in lines[1:])
-            raise InvalidMeshError(head + rest)
-        for p in report.warnings:
-            warnings.warn(p.message + where, MeshQualityWarning, stacklevel=2)
-        return cls(readonly(v), readonly(f), name, report)
+        return _gated(cls, vertices, faces, name, f"mesh {name!r}" if name else "", stacklevel=3)
 
     # --- basic quantities -------------------------------------------------------------------
     @property
@@ -635,6 +627,22 @@ class Mesh:
     def __repr__(self) -> str:
         label = f" {self.name!r}" if self.name else ""
         return f"<Mesh{label}: {self.n_vertices} vertices, {self.n_faces} faces>"
+
+
+def _gated(
+    cls: type[Mesh], vertices: object, faces: object, name: str, where: str, *, stacklevel: int
+) -> Mesh:
+    """:meth:`Mesh.from_arrays` with ``where`` (a file, ``mesh 'name'`` or nothing) opening
+    every message: ``"<where>: <argument>: <what> (<observed>); <fix>"``."""
+    report, v, f = _check(vertices, faces)
+    prefix = f"{where}: " if where else ""
+    if report.errors or v is None or f is None:
+        lines = [p.message for p in report.errors]
+        rest = "".join(f"\n  also: {line}" for line in lines[1:])
+        raise InvalidMeshError(prefix + lines[0] + rest)
+    for p in report.warnings:
+        warnings.warn(prefix + p.message, MeshQualityWarning, stacklevel=stacklevel)
+    return cls(readonly(v), readonly(f), name, report)
 
 
 @dataclass(frozen=True, eq=False)

@@ -36,8 +36,8 @@ from typing import Literal
 import numpy as np
 
 from .._files import write_bytes_atomic
-from ..errors import InvalidMeshError, MeshFileError, MeshQualityWarning
-from .gate import Mesh
+from ..errors import MeshFileError, MeshQualityWarning
+from .gate import Mesh, _gated
 
 __all__ = ["SUPPORTED_EXTENSIONS", "load_mesh", "save_mesh", "save_polyline"]
 
@@ -1059,7 +1059,8 @@ def load_mesh(path: PathLike, *, name: str | None = None) -> Mesh:
         and the line (text) or byte offset (binary) of the problem.
     InvalidMeshError
         If the file parses but the mesh fails the :class:`Mesh` gate (out-of-range indices,
-        degenerate or non-manifold faces, ...); a note names the file.
+        degenerate or non-manifold faces, NaN coordinates, ...); the message starts with the
+        file (``"<path>: vertices: 1 vertices have NaN ..."``), as the gate's warnings do.
 
     Warns
     -----
@@ -1088,11 +1089,8 @@ def load_mesh(path: PathLike, *, name: str | None = None) -> Mesh:
             MeshQualityWarning,
             stacklevel=2,
         )
-    try:
-        return Mesh.from_arrays(polygons.vertices, faces, name=p.stem if name is None else name)
-    except InvalidMeshError as exc:
-        exc.add_note(f"while loading {label}")
-        raise
+    mesh_name = p.stem if name is None else name
+    return _gated(Mesh, polygons.vertices, faces, mesh_name, label, stacklevel=3)
 
 
 # --- writing -------------------------------------------------------------------------------------

@@ -188,6 +188,7 @@ def analyze_files(
     label: str | None = None,
     digests: Sequence[str] | None = None,
     skip_bad: bool = False,
+    same_model: bool = True,
 ) -> dict[str, Any]:
     """Run the whole pipeline on the poses of one model (or on one file) and write ``out``.
 
@@ -218,6 +219,10 @@ def analyze_files(
     skip_bad : bool, default False
         A file that cannot be read is left out (listed in ``failed_inputs`` with its error)
         and the others are analysed (one left: as a single file); by default it raises.
+    same_model : bool, default True
+        The files are poses of one model: with ``--up auto`` a pose whose up only the longest
+        axis decides takes the four-legs direction of the other poses. False (different models
+        grouped, e.g. a SHREC07 class): each file's up is decided alone.
 
     Returns
     -------
@@ -269,9 +274,10 @@ def analyze_files(
         k_need = max(params.k, params.n_dna)
         small = min(m.n_vertices for m in inputs.meshes)
         if k_need >= small:
+            smallest = inputs.sources[[m.n_vertices for m in inputs.meshes].index(small)]
             raise ValueError(
-                f"k: {k_need} eigenpairs need more vertices than the smallest mesh has "
-                f"({small}); lower --k"
+                f"k: {k_need} eigenpairs need more vertices than {smallest} has ({small}); "
+                "lower --k"
             )
         analysis = None
         if inputs.n >= 2:
@@ -293,7 +299,7 @@ def analyze_files(
 
         steps("skeleton")
         ref_mesh = inputs.meshes[inputs.reference] if analysis is None else analysis.reference
-        skel = skeleton_stage(ref_mesh, spectra[inputs.reference])
+        skel = skeleton_stage(ref_mesh, spectra[inputs.reference], inputs.sources[inputs.reference])
         summary["skeleton"] = None
         if skel is not None:
             files["skeleton"], summary["skeleton"] = save_skeleton(out, skel)
@@ -309,7 +315,7 @@ def analyze_files(
 
             steps("figures")
             drawn = inputs.meshes if analysis is None else analysis.meshes
-            ups = report.orientations(drawn, inputs.sources, params.up)
+            ups = report.orientations(drawn, inputs.sources, params.up, shared=same_model)
             summary["orientation"] = [
                 {"name": nm, **u.to_json()} for nm, u in zip(inputs.names, ups, strict=True)
             ]
@@ -396,13 +402,11 @@ def load_inputs(
     if failed_inputs:
         good = [i for i, m in enumerate(loaded) if m is not None]
         if not good:
-            raise ValueError(
-                f"paths: none of the {n} files could be read (first: "
-                f"{failed_inputs[0]['type']}: {failed_inputs[0]['message']})"
-            )
+            reasons = "; ".join(f"{f['type']}: {f['message']}" for f in failed_inputs)
+            raise ValueError(f"paths: none of the {n} files could be read ({reasons})")
         if ref not in good:
             warnings.warn(
-                f"reference: {names[ref]} could not be read; {names[good[0]]} is the "
+                f"reference: {sources[ref]} could not be read; {sources[good[0]]} is the "
                 "reference instead",
                 stacklevel=1,
             )
@@ -416,7 +420,13 @@ def load_inputs(
         loaded = [loaded[i] for i in good]
         if len(sources) < 2:
             ref = 0
-    meshes = [m.main_component(what=m.name or f"meshes[{i}]") for i, m in enumerate(loaded)]
+            warnings.warn(
+                f"pose analysis: skipped: {sources[0]} is the only one of the {n} files that "
+                "could be read, and the rigidity analysis needs 2 or more poses of one model; "
+                "analysed as a single file (spectrum, Shape-DNA, skeleton)",
+                stacklevel=1,
+            )
+    meshes = [m.main_component(what=sources[i]) for i, m in enumerate(loaded)]
     records = [
         {
             "path": p,
@@ -454,6 +464,7 @@ def pose_analysis_stage(inputs: Inputs, params: BatchParameters, *, jobs: int | 
         curvature_smoothing=params.curvature_smoothing,
         signal=params.signal,
         jobs=jobs,
+        names=inputs.sources,
     )
 
 
@@ -500,14 +511,16 @@ def analysis_summary(analysis: Any, reference: Spectrum, inputs: Inputs) -> dict
     }
 
 
-def skeleton_stage(mesh: Mesh, spectrum: Spectrum) -> Skeleton | None:
-    """The reference pose's skeleton, or None (with a warning) when it cannot be built."""
+def skeleton_stage(mesh: Mesh, spectrum: Spectrum, source: str = "") -> Skeleton | None:
+    """The reference pose's skeleton, or None (with a warning naming ``source``, its file) when
+    it cannot be built."""
     from ..skeleton import extract_skeleton
 
     try:
         return extract_skeleton(mesh, spectrum=spectrum)
     except (SpectralPoseError, ValueError) as exc:
-        warnings.warn(f"skeleton: not built ({type(exc).__name__}: {exc})", stacklevel=1)
+        on = f" on {source}" if source else ""
+        warnings.warn(f"skeleton: not built{on} ({type(exc).__name__}: {exc})", stacklevel=1)
     return None
 
 

@@ -302,13 +302,29 @@ class PoseAnalysis:
         return area / mass.sum()
 
 
-def _prepare(mesh: Mesh, i: int) -> Mesh:
+def _pose_labels(meshes: Sequence[Mesh], names: Sequence[str] | None) -> list[str]:
+    """How messages name each pose: ``names`` (the pipeline passes the files), else the mesh's
+    name (a loaded file's stem) with its index, else the index alone."""
+    if names is None:
+        return [
+            f"{m.name} (meshes[{i}])" if getattr(m, "name", "") else f"meshes[{i}]"
+            for i, m in enumerate(meshes)
+        ]
+    labels = [str(n) for n in names]
+    if len(labels) != len(meshes):
+        raise ValueError(
+            f"names: {len(labels)} names for {len(meshes)} poses; pass one name per pose"
+        )
+    return labels
+
+
+def _prepare(mesh: Mesh, i: int, label: str) -> Mesh:
     if not isinstance(mesh, Mesh):
         raise TypeError(
             f"meshes[{i}]: expected a spectralpose.Mesh (got {type(mesh).__name__}); "
             "load it with spectralpose.load_mesh"
         )
-    return mesh.main_component(what=f"meshes[{i}]")
+    return mesh.main_component(what=label)
 
 
 def _spectrum_and_curvature(
@@ -399,6 +415,7 @@ def _retry_failed_maps(
     schedules: tuple,
     symmetric: bool,
     runner: _Runner,
+    labels: Sequence[str],
 ) -> list[Correspondence]:
     """Maps whose distortion is far above the median get a wider initial search.
 
@@ -435,7 +452,7 @@ def _retry_failed_maps(
     for j in bad:
         if out[j].distortion > RETRY_DISTORTION * med:
             warnings.warn(
-                f"meshes[{others[j]}]: its map to the reference stays unreliable (distortion "
+                f"{labels[others[j]]}: its map to the reference stays unreliable (distortion "
                 f"{out[j].distortion:.2f}, median over the poses {med:.2f}); its per-vertex "
                 "signals may be wrong",
                 MapQualityWarning,
@@ -503,6 +520,7 @@ def analyze_poses(
     min_part_fraction: float = 0.01,
     neighbourhood: int = 24,
     jobs: int | None = None,
+    names: Sequence[str] | None = None,
 ) -> PoseAnalysis:
     """Which parts of a model are rigid and which bend, from unregistered poses.
 
@@ -541,6 +559,10 @@ def analyze_poses(
     jobs : int, optional
         Worker processes for the per-pose spectra and matches (default: CPU count, max 4).
         One pool serves both: each pose's match starts as soon as its spectrum is in.
+    names : sequence of str, optional
+        How warnings name each pose (e.g. its file); default: the mesh's ``name`` (the file's
+        stem for :func:`~spectralpose.mesh.io.load_mesh`) and its index, ``"horse-01
+        (meshes[1])"``.
 
     Returns
     -------
@@ -576,7 +598,8 @@ def analyze_poses(
     )
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
-    poses = [_prepare(m, i) for i, m in enumerate(meshes)]
+    labels = _pose_labels(meshes, names)
+    poses = [_prepare(m, i, labels[i]) for i, m in enumerate(meshes)]
     k = max(max(k for k, _ in schedules), k_smooth or 0, 11)
     small = min(m.n_vertices for m in poses)
     if k >= small:
@@ -625,6 +648,7 @@ def analyze_poses(
             schedules,
             _has_degenerate_pair(heads[reference], RETRY_D_INIT),
             runner,
+            labels,
         )
     ref_spec = spectra[reference]
     dna_ref = shape_dna(ref_spec, 10, normalization="area")
@@ -637,7 +661,7 @@ def analyze_poses(
     )
     for i in np.flatnonzero(dna_dist > DIFFERENT_MODEL_RTOL):
         warnings.warn(
-            f"meshes[{i}]: Shape-DNA differs from the reference's by {dna_dist[i]:.2f} (relative;"
+            f"{labels[i]}: Shape-DNA differs from the reference's by {dna_dist[i]:.2f} (relative;"
             f" poses of one model stay below {DIFFERENT_MODEL_RTOL}); probably a different "
             "model: the analysis is unlikely to mean anything",
             DifferentModelWarning,

@@ -205,12 +205,18 @@ def resolve_up(mesh: Any, up: str, *, path: str | Path | None = None) -> str:
 
 
 def orientations(
-    meshes: Sequence[Any], paths: Sequence[str | Path | None] | None, up: str
+    meshes: Sequence[Any],
+    paths: Sequence[str | Path | None] | None,
+    up: str,
+    *,
+    shared: bool = True,
 ) -> list[Any]:
     """One :class:`~spectralpose.viz.orientation.UpDecision` per mesh: ``up`` as given (rule
-    ``"given"``), or for ``"auto"`` :func:`~spectralpose.viz.orientation.detect_ups` over the poses
-    (written to ``result.json`` as ``summary.orientation`` and shown in the report)."""
-    from .orientation import UpDecision, detect_ups
+    ``"given"``), or for ``"auto"`` :func:`~spectralpose.viz.orientation.detect_ups` over the
+    poses of one model (``shared``) or :func:`~spectralpose.viz.orientation.detect_up` of each
+    file alone (different models, e.g. a SHREC07 class); written to ``result.json`` as
+    ``summary.orientation`` and shown in the report."""
+    from .orientation import UpDecision, detect_up, detect_ups
 
     if up != "auto":
         sign = -1 if up.startswith("-") else 1
@@ -218,6 +224,9 @@ def orientations(
             UpDecision(up[-1], sign, "given", "--up on the command line")  # type: ignore[arg-type]
             for _ in meshes
         ]
+    if not shared:
+        where = list(paths) if paths is not None else [None] * len(meshes)
+        return [detect_up(m, path=p) for m, p in zip(meshes, where, strict=True)]
     return detect_ups(list(meshes), paths=paths)
 
 
@@ -571,6 +580,19 @@ def write_item_report(out: Path, doc: dict[str, Any]) -> Path:
     return _write(out / "index.html", "\n".join(parts))
 
 
+def _file_counts(batch: dict[str, Any]) -> str:
+    """``"30 (28 analysed, 2 not analysed: 1 in failed items, 1 left out of partial items)"``."""
+    text = f"{batch['n_meshes']} ({batch.get('n_analysed', 0)} analysed"
+    if batch.get("n_reused_files"):
+        text += f", {batch['n_reused_files']} taken from an earlier run"
+    if batch.get("n_failed_files"):
+        text += (
+            f", {batch['n_failed_files']} not analysed: {batch.get('n_files_in_failed_items', 0)}"
+            f" in failed items, {batch.get('n_files_left_out', 0)} left out of partial items"
+        )
+    return text + ")"
+
+
 def write_batch_report(
     out: Path,
     batch: dict[str, Any],
@@ -591,7 +613,7 @@ def write_batch_report(
                     f"{batch['n_failed']} failed, "
                     f"{batch['n_items'] - batch['n_computed']} taken from an earlier run)",
                 ],
-                ["meshes", batch["n_meshes"]],
+                ["mesh files", _file_counts(batch)],
                 ["wall time", f"{batch['wall_seconds']:.1f} s"],
                 ["throughput", f"{batch['meshes_per_minute']:.1f} meshes per minute"],
                 ["executor", _e(batch["scheduler"] or f"{batch['jobs']} local process(es)")],
