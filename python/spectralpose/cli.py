@@ -76,15 +76,16 @@ def _label_for(path: Path, labels: dict[str, str], tsv: Path) -> str | None:
     return labels.get(rel)
 
 
-def _dna_of(mesh: Mesh, n: int) -> dict[str, np.ndarray]:
-    spec = laplace_spectrum(mesh.main_component(what=mesh.name or "mesh"), max(n, 2))
+def _dna_of(mesh: Mesh, n: int, what: str = "") -> dict[str, np.ndarray]:
+    spec = laplace_spectrum(mesh.main_component(what=what or mesh.name or "mesh"), max(n, 2))
     return {
         "lambda1": shape_dna(spec, n, normalization="lambda1"),
         "area": shape_dna(spec, n, normalization="area"),
     }
 
 
-def _print_table(items: list[_Item], n: int, normalization: str, out=sys.stdout) -> None:
+def _print_table(items: list[_Item], n: int, normalization: str, out=None) -> None:
+    out = out or sys.stdout  # bound when called (capture, redirect_stdout)
     width = max([len("shape")] + [len(it.name) for it in items])
     head = "  ".join(f"{'λ' + str(i):>8}" for i in range(n))
     print(f"{'shape':<{width}}  {head}", file=out)
@@ -93,7 +94,8 @@ def _print_table(items: list[_Item], n: int, normalization: str, out=sys.stdout)
         print(f"{it.name:<{width}}  {vals}", file=out)
 
 
-def _print_distances(items: list[_Item], d: np.ndarray, out=sys.stdout) -> None:
+def _print_distances(items: list[_Item], d: np.ndarray, out=None) -> None:
+    out = out or sys.stdout  # bound when called (capture, redirect_stdout)
     width = max(len(it.name) for it in items)
     print(" " * width + "  " + "  ".join(f"{i:>7d}" for i in range(len(items))), file=out)
     for i, it in enumerate(items):
@@ -120,12 +122,14 @@ def _cmd_dna(args: argparse.Namespace) -> int:
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
                 mesh = load_mesh(path)
-                dna = _dna_of(mesh, args.n)
+                dna = _dna_of(mesh, args.n, str(path))
             for w in caught:
                 print(_warn_line(w), file=sys.stderr)
         except (SpectralPoseError, ValueError, OSError) as exc:
             failed += 1
-            print(f"error: {path}: {type(exc).__name__}: {exc}", file=sys.stderr)
+            text = str(exc)  # file errors start with the file already
+            where = "" if text.startswith(f"{path}: ") else f"{path}: "
+            print(f"error: {type(exc).__name__}: {where}{text}", file=sys.stderr)
             continue
         label = _label_for(path, labels, Path(args.labels)) if args.labels else folder_label
         items.append(_Item(path.stem, path, label, dna, mesh.n_vertices, time.perf_counter() - t0))
@@ -248,7 +252,8 @@ def _print_warnings(doc: dict, quiet: bool) -> None:
             print(f"warning: {w}", file=sys.stderr)
 
 
-def _print_dna_rows(names: list[str], rows: list[list[float]], out=sys.stdout) -> None:
+def _print_dna_rows(names: list[str], rows: list[list[float]], out=None) -> None:
+    out = out or sys.stdout  # bound when called (capture, redirect_stdout)
     n = len(rows[0])
     width = max([len("pose")] + [len(x) for x in names])
     print(f"{'pose':<{width}}  " + "  ".join(f"{'λ' + str(i):>8}" for i in range(n)), file=out)

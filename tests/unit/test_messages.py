@@ -129,6 +129,20 @@ def test_gate_warnings_of_named_meshes_lead_with_the_name() -> None:
         Mesh.from_arrays(v, [[0, 1, 2]], name="p")
 
 
+def test_dna_names_each_bad_file_once(files, tmp_path, capsys) -> None:
+    empty = tmp_path / "empty.off"
+    empty.write_text("")
+    rc, out, err = run(capsys, "dna", str(files["ring"]), str(files["two"]), str(empty), "--n", "4")
+    assert rc == 1  # the bad file fails alone
+    lines = err.splitlines()
+    assert f"error: MeshFileError: {empty}: file is empty (0 bytes, byte 0); the file was not " \
+        "written completely or is not a mesh" in lines  # fmt: skip
+    assert all(line.count(str(empty)) <= 1 for line in lines)
+    two = str(files["two"])
+    assert f"warning: {two}: 2 components; analysing the largest" in lines
+    assert "ring" in out and "two" in out
+
+
 # --- one pose: what was skipped and why ----------------------------------------------------------
 def test_analyze_one_pose_says_what_it_skipped(files, tmp_path, capsys) -> None:
     ring = str(files["ring"])
