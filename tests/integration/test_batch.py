@@ -149,10 +149,15 @@ def test_bad_pose_of_a_model_fails_alone(tmp_path):
     saved = PoseAnalysis.load(out / "items" / "ring" / "analysis.npz")
     assert saved.parameters.curvature_smoothing == "scalar"  # the option reached the analysis
     assert junk["status"] == "failed" and "none of the 2 files" in junk["error"]["message"]
-    assert proc.stderr.count("failed: ") == 2  # c.off, and the junk group
+    # the wording matches the status; the file is named relative to the batch folder
+    assert proc.stderr.count("failed: ") == 1  # the junk group
+    assert "partial: ring: ring/c.off skipped (MeshFileError: file ends before" in proc.stderr
     batch = json.loads((out / "batch.json").read_text())
     assert (batch["n_ok"], batch["n_partial"], batch["n_failed"]) == (0, 1, 1)
-    assert batch["n_failed_files"] == 2 and batch["n_analysed"] == 2
+    # files: 2 analysed + 1 left out of ring + 2 in the failed junk group = the 5 found
+    assert (batch["n_meshes"], batch["n_analysed"], batch["n_reused_files"]) == (5, 2, 0)
+    assert (batch["n_files_left_out"], batch["n_files_in_failed_items"]) == (1, 2)
+    assert batch["n_failed_files"] == 3
 
 
 def test_cli_batch_exit_code_and_json(tmp_path):

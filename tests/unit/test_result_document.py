@@ -50,3 +50,44 @@ def test_stages_are_importable_one_by_one(tmp_path: Path) -> None:
     assert inputs.n == 1 and inputs.names == ["c"] and inputs.failed_inputs == []
     spectra = stages.spectra_stage(inputs, None, 8)
     assert spectra[0].k == 8
+
+
+#: The summary keys issue 15 added (absent from a 0.2 result.json, which must still load).
+NEW_SUMMARY_KEYS = ("articulated_vertex_fraction", "part_area_fractions", "orientation")
+
+
+@pytest.fixture(scope="module")
+def model_doc(tmp_path_factory: pytest.TempPathFactory) -> dict:
+    from spectralpose.samples import figure_poses
+
+    folder = tmp_path_factory.mktemp("model")
+    paths = []
+    for i, fig in enumerate(figure_poses(2, kind="quadruped", seed=0, resolution=22)):
+        paths.append(folder / f"pose{i}.off")
+        save_mesh(paths[-1], fig.mesh)
+    params = BatchParameters(k=20, n_dna=8, k_smooth=10, eigenfunctions=(3,))
+    return analyze_files(paths, folder / "out", parameters=params)
+
+
+def test_model_document_carries_area_and_vertex_shares_and_orientation(model_doc) -> None:
+    s = ResultDocument.from_json(model_doc).summary
+    assert 0 < s["articulated_fraction"] < 1 and 0 < s["articulated_vertex_fraction"] < 1
+    assert len(s["part_area_fractions"]) == s["n_parts"]
+    # the parts' and the articulated area shares make up the whole area
+    assert s["articulated_fraction"] + sum(s["part_area_fractions"]) == pytest.approx(1.0)
+    assert [o["name"] for o in s["orientation"]] == ["pose0", "pose1"]
+    ups = ("+x", "+y", "+z", "-x", "-y", "-z")
+    assert all(o["up"] in ups and o["rule"] for o in s["orientation"])
+
+
+def test_a_previous_release_document_still_loads_and_renders(model_doc, tmp_path: Path) -> None:
+    from spectralpose.viz.report import write_item_report
+
+    old = json.loads(json.dumps(model_doc))
+    for key in NEW_SUMMARY_KEYS:
+        del old["summary"][key]
+    old["parameters"]["up"] = "z"  # 0.2's default
+    loaded = ResultDocument.from_json(old)
+    assert loaded.to_json() == old
+    html = write_item_report(tmp_path, loaded.to_json()).read_text(encoding="utf-8")
+    assert "articulated" in html and "rule:" not in html

@@ -8,9 +8,12 @@ from typing import Any, Literal
 
 from ..errors import check_choice
 
-__all__ = ["BatchParameters"]
+__all__ = ["UP_CHOICES", "BatchParameters"]
 
 log = logging.getLogger(__name__)
+
+#: Values of ``--up`` / ``BatchParameters.up``.
+UP_CHOICES = ("auto", "x", "y", "z", "-x", "-y", "-z")
 
 
 @dataclass(frozen=True)
@@ -35,9 +38,10 @@ class BatchParameters:
         Eigenvector indices drawn on every pose (paper Fig. 2); those ``>= k`` are skipped.
     figures : bool
         Draw PNGs and write coloured PLYs (the report then shows tables only without them).
-    up : {"x", "y", "z", "auto"}
-        The meshes' vertical axis, for the pictures; "auto": each mesh's longest bounding-box
-        axis (for inconsistently oriented data sets).
+    up : {"auto", "x", "y", "z", "-x", "-y", "-z"}
+        The meshes' vertical axis, for the pictures; "auto": detected per mesh by
+        :func:`spectralpose.viz.orientation.detect_ups` (the choice and its rule go to
+        ``summary.orientation``).
     """
 
     k: int = 40
@@ -48,7 +52,7 @@ class BatchParameters:
     reference: int = 0
     eigenfunctions: tuple[int, ...] = (3, 5, 10)
     figures: bool = True
-    up: Literal["x", "y", "z", "auto"] = "z"
+    up: Literal["auto", "x", "y", "z", "-x", "-y", "-z"] = "auto"
 
     def __post_init__(self) -> None:
         if self.n_dna < 2:
@@ -59,8 +63,11 @@ class BatchParameters:
             raise ValueError(f"k_smooth: must be positive or None (got {self.k_smooth})")
         check_choice("curvature_smoothing", self.curvature_smoothing, ("heat", "scalar"))
         check_choice("signal", self.signal, ("curvature_range", "rigidity_residual"))
-        if self.up not in ("x", "y", "z", "auto"):
-            raise ValueError(f"up: unknown axis {self.up!r}; pass 'x', 'y', 'z' or 'auto'")
+        if self.up not in UP_CHOICES:
+            raise ValueError(
+                f"up: unknown axis {self.up!r}; pass one of {', '.join(UP_CHOICES)} ('auto': "
+                "detected per mesh, spectralpose.viz.orientation)"
+            )
 
     def to_json(self) -> dict[str, Any]:
         d = asdict(self)

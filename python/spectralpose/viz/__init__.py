@@ -1,7 +1,9 @@
 """Pictures and pages: shaded renders of per-vertex signals (:mod:`.render`), skeleton drawings
-(:mod:`.draw`) and the HTML report (:mod:`.report`). matplotlib is imported lazily."""
+(:mod:`.draw`), the HTML report (:mod:`.report`) and which way is up in the pictures
+(:mod:`.orientation`). matplotlib is imported lazily."""
 
 from .draw import draw_skeleton
+from .orientation import UpDecision, detect_up, detect_ups
 from .render import (
     part_colors,
     render_analysis,
@@ -12,6 +14,9 @@ from .render import (
 )
 
 __all__ = [
+    "UpDecision",
+    "detect_up",
+    "detect_ups",
     "draw_skeleton",
     "part_colors",
     "render_analysis",
