@@ -1,3 +1,4 @@
+#!/usr/bin/env python
 """Coverage-guided fuzzing of the mesh loaders (OBJ, OFF, PLY) with atheris (libFuzzer).
 
 An input is one selector byte (``data[0] % 3`` picks .obj / .off / .ply) and the file's bytes.
@@ -8,7 +9,8 @@ other exception is a crash, and so is a load slower than the -timeout (5 s: a ha
     python tests/fuzz/fuzz_loaders.py --seeds tests/fuzz/corpus      # write the seed files
     python tests/fuzz/fuzz_loaders.py WORK tests/fuzz/corpus -max_total_time=600 \
         -timeout=5 -max_len=4096 -rss_limit_mb=2048
-    python tests/fuzz/fuzz_loaders.py -merge=1 MIN WORK tests/fuzz/corpus   # minimise
+    PATH=.venv/bin:$PATH tests/fuzz/fuzz_loaders.py -merge=1 MIN tests/fuzz/corpus WORK
+    cp MIN/* tests/fuzz/corpus/          # the minimised corpus (-merge re-runs this file)
 
 tests/unit/test_fuzz_corpus.py replays tests/fuzz/corpus through load_mesh on every test run.
 """
