@@ -14,7 +14,7 @@ from matplotlib.image import imread
 
 from spectralpose import Mesh, load_mesh
 from spectralpose.pose.analysis import analyze_poses
-from spectralpose.samples import figure_poses, icosphere
+from spectralpose.samples import capsule, figure_poses, icosphere
 from spectralpose.viz.render import (
     ARTICULATED_RGB,
     ASPECT_RANGE,
@@ -22,6 +22,7 @@ from spectralpose.viz.render import (
     SIDE_PX,
     TITLE_PX,
     VIEWS,
+    legend_entries,
     part_colors,
     render_analysis,
     render_parts,
@@ -338,3 +339,36 @@ def test_bad_input_raises(sphere, tmp_path) -> None:
     with pytest.raises(TypeError, match="analysis: expected a PoseAnalysis"):
         render_analysis(sphere, tmp_path)  # type: ignore[arg-type]
     assert not out.exists()
+
+
+@pytest.mark.parametrize("size", [300, 200, 150])
+def test_a_long_parts_legend_wraps_into_columns_inside_the_picture(size, tmp_path, monkeypatch):
+    """13 parts + the articulated line (a SHREC07 octopus has 11): the legend was one column
+    taller than the panel, its title and last lines cut off. It must lie inside the picture."""
+    from matplotlib.figure import Figure
+
+    mesh = capsule()
+    z = mesh.vertices[:, 2]
+    parts = np.digitize(z, np.quantile(z, np.linspace(0, 1, 14)[1:-1]))
+    parts[::7] = -1
+    assert len(legend_entries(mesh, parts)) == 14
+    seen: list[tuple[int, bool]] = []
+    original = Figure.savefig
+
+    def savefig(fig, *args, **kwargs):
+        fig.canvas.draw()
+        renderer = fig.canvas.get_renderer()
+        for lg in fig.legends:
+            box, frame = lg.get_window_extent(renderer), fig.bbox
+            inside = (
+                box.x0 >= frame.x0 - 1
+                and box.y0 >= frame.y0 - 1
+                and box.x1 <= frame.x1 + 1
+                and box.y1 <= frame.y1 + 1
+            )
+            seen.append((len(lg.texts), inside))
+        return original(fig, *args, **kwargs)
+
+    monkeypatch.setattr(Figure, "savefig", savefig)
+    render_parts(mesh, parts, tmp_path / "p.png", views=("front",), size=size)
+    assert seen == [(14, True)]

@@ -108,6 +108,9 @@ MAX_LEGEND = 14
 LEGEND_TITLE = "share of the area"
 #: Font size (points) of the parts legend.
 LEGEND_FONT = 9
+#: Height of a legend row in font sizes (text, handle and spacing; measured with Agg: 1.6), used
+#: to wrap a long legend into columns that fit the panel's height.
+LEGEND_ROW = 1.75
 
 
 # --- validation ----------------------------------------------------------------------------------
@@ -726,10 +729,15 @@ def render_parts(
     size = _check_size(size)
     face_rgb = _part_rgb(_face_labels(mesh.faces, labels))
     entries = legend_entries(mesh, labels) if legend else []
-    side_px = SIDE_PX
+    side_px, n_cols = SIDE_PX, 1
     if entries:  # the strip is as wide as the longest entry (measured), never clipped
         longest = max(_text_px(t, LEGEND_FONT) for t, _ in [*entries, (LEGEND_TITLE, 0)])
-        side_px = max(SIDE_PX, int(longest + 3.0 * LEGEND_FONT * DPI / 72) + 8)
+        font_px = LEGEND_FONT * DPI / 72
+        # rows that fit the panel's height (a row is about 1.75 font sizes with its spacing;
+        # the title and the paddings take about 3): more entries wrap into columns
+        fit = max(1, int((size - 3.0 * font_px) // (LEGEND_ROW * font_px)))
+        n_cols = -(-len(entries) // fit)
+        side_px = max(SIDE_PX, int(n_cols * (longest + 4.0 * font_px)) + 8)
 
     def draw_legend(fig: Figure, rect: tuple[float, float, float, float]) -> None:
         if not legend:
@@ -755,6 +763,8 @@ def render_parts(
             frameon=False,
             handlelength=1.2,
             borderaxespad=0.2,
+            ncols=n_cols,
+            columnspacing=1.0,
             title=LEGEND_TITLE,
             title_fontsize=LEGEND_FONT,
         )
