@@ -80,6 +80,21 @@ def test_model_document_carries_area_and_vertex_shares_and_orientation(model_doc
     assert all(o["up"] in ups and o["rule"] for o in s["orientation"])
 
 
+def test_the_schema_declares_the_new_summary_keys(model_doc) -> None:
+    import jsonschema
+
+    from spectralpose.pipeline.result import json_schema
+
+    schema = json_schema()
+    jsonschema.Draft202012Validator(schema).validate(model_doc)
+    declared = schema["properties"]["summary"]["properties"]
+    assert set(NEW_SUMMARY_KEYS) <= set(declared)
+    bad = json.loads(json.dumps(model_doc))
+    bad["summary"]["orientation"][0]["up"] = "up"
+    with pytest.raises(jsonschema.ValidationError, match="'up' is not one of"):
+        jsonschema.Draft202012Validator(schema).validate(bad)
+
+
 def test_a_previous_release_document_still_loads_and_renders(model_doc, tmp_path: Path) -> None:
     from spectralpose.viz.report import write_item_report
 
