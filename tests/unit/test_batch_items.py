@@ -69,7 +69,7 @@ def test_collect_items_groupings(tmp_path):
 def test_collect_items_shrec07_classes_and_segmentations(tmp_path):
     off = tmp_path / "off"
     off.mkdir()
-    for n in (1, 2, 21, 40, 41):
+    for n in (1, 2, 21, 40, 41, 126, 401):
         save_mesh(off / f"{n}.off", icosphere(1))
     save_mesh(off / "notes.off", icosphere(1))
     (tmp_path / "seg" / "1").mkdir(parents=True)
@@ -77,12 +77,18 @@ def test_collect_items_shrec07_classes_and_segmentations(tmp_path):
         (tmp_path / "seg" / "1" / f"1_{k}.seg").write_text("0\n" * 80)
     ignored: list[str] = []
     items = collect_items(off, group_by="shrec07", on_ignored=ignored.append)
-    assert [(it.id, [Path(p).name for p in it.paths]) for it in items] == [
-        ("class01", ["1.off", "2.off"]),
-        ("class02", ["21.off", "40.off"]),
-        ("class03", ["41.off"]),
+    # named by SHREC07 class (the Princeton README's numbering), in class order
+    assert [(it.id, it.label, [Path(p).name for p in it.paths]) for it in items] == [
+        ("human", "human", ["1.off", "2.off"]),
+        ("cup", "cup", ["21.off", "40.off"]),
+        ("glasses", "glasses", ["41.off"]),
+        ("octopus", "octopus", ["126.off"]),
+        ("class21", "class21", ["401.off"]),  # beyond the track's 400 models
     ]
     assert [len(s) for s in items[0].segmentations] == [2, 0]
+    # a class holds different models (the pictures' up is decided per file); folders hold poses
+    assert not any(it.same_model for it in items)
+    assert all(it.same_model for it in collect_items(off, group_by="folder"))
     assert ignored == ["notes.off: not a SHREC07 'N.off' file; ignored"]
 
 
