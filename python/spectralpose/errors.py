@@ -10,6 +10,7 @@ __all__ = [
     "InvalidMeshError",
     "MeshFileError",
     "MeshQualityWarning",
+    "RigError",
     "SpectralPoseError",
     "SpectralPoseWarning",
     "SpectrumWarning",
@@ -29,6 +30,11 @@ class MeshFileError(InvalidMeshError):
 
     The message names the file and the line (text formats) or byte offset (binary formats).
     """
+
+
+class RigError(SpectralPoseError, ValueError):
+    """A rig cannot be built, posed or written from what was given (a skeleton with a cycle,
+    an analysis without articulation, a pose of another rig or model, non-finite rotations)."""
 
 
 class ConvergenceError(SpectralPoseError, RuntimeError):

@@ -1,0 +1,368 @@
+"""Building a rig: the hierarchy from the skeleton and its joints, then the skin weights."""
+
+from __future__ import annotations
+
+import time
+from typing import Literal
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ..errors import RigError
+from ..mesh import Mesh
+from . import _quat
+from .fit import Surface, _fk, _Kinematics, _cauchy, fit_surface
+from .model import Rig, _readonly
+from .weights import candidate_joints, heat_weights, one_hot, solve_weights
+
+__all__ = ["WEIGHT_ITERATIONS", "build_rig", "build_rig_from_mesh"]
+
+WeightMethod = Literal["poses", "heat"]
+
+#: Alternations of (fit every pose's joint rotations, solve the weights) for
+#: ``weights="poses"``.
+WEIGHT_ITERATIONS = 3
+
+
+def _hierarchy(skel: object, joints: object) -> dict:
+    """Rig joints from skeleton joints: one rig joint per bone (parent joint -> child joint),
+    turning about the bone's head. The root is the bone leaving the skeleton's root joint
+    that carries most vertices (the trunk); the other bones leaving the root joint hang
+    from it."""
+    from ..joints import Joints
+    from ..skeleton import Skeleton
+
+    if not isinstance(skel, Skeleton):
+        raise TypeError(f"skeleton: expected a Skeleton (got {type(skel).__name__})")
+    if not isinstance(joints, Joints):
+        raise TypeError(f"joints: expected Joints (got {type(joints).__name__})")
+    if skel.n_cycles:
+        raise RigError(
+            f"skeleton: has {skel.n_cycles} cycle(s) (a handle or hole of the surface, e.g. a "
+            "torus); a rig needs a tree: pass a genus-0 model or a skeleton without cycles"
+        )
+    bones = joints.bones
+    if bones.shape[0] == 0:
+        raise RigError(
+            "joints: no bone (a single joint); a rig needs at least one bone: pass joints "
+            "with a root and at least one other joint"
+        )
+    vb = joints.bone_of_vertex(skel)
+    size = np.bincount(vb[vb >= 0], minlength=bones.shape[0])
+    root_joint = int(np.flatnonzero(joints.parent < 0)[0])
+    from_root = np.flatnonzero(bones[:, 0] == root_joint)
+    root_bone = int(from_root[np.argmax(size[from_root])]) if from_root.size else 0
+    bone_ending_at = {int(c): k for k, (_, c) in enumerate(bones)}
+    parent_bone = np.full(bones.shape[0], -1, dtype=np.int64)
+    for k, (a, _) in enumerate(bones):
+        if k == root_bone:
+            continue
+        parent_bone[k] = bone_ending_at.get(int(a), root_bone)
+    # order parents first (breadth first from the root bone)
+    order = [root_bone]
+    children: dict[int, list[int]] = {}
+    for k, pb in enumerate(parent_bone):
+        if pb >= 0:
+            children.setdefault(int(pb), []).append(k)
+    i = 0
+    while i < len(order):
+        order.extend(children.get(order[i], []))
+        i += 1
+    if len(order) != bones.shape[0]:
+        raise RigError("joints: the bones do not form a tree; detect the joints on this skeleton")
+    new = {k: r for r, k in enumerate(order)}
+    parents = np.array([new[int(parent_bone[k])] if parent_bone[k] >= 0 else -1 for k in order])
+    heads = joints.positions[bones[order, 0]]
+    tails = joints.positions[bones[order, 1]]
+    kinds = joints.kind[bones[order, 1]]
+    names = tuple(
+        "root" if r == 0 else f"bone{r:02d}_{'tip' if kinds[r] == 'end' else 'joint'}"
+        for r in range(len(order))
+    )
+    label = np.where(vb >= 0, np.array([new.get(int(b), -1) for b in range(bones.shape[0])] + [-1])[vb], -1)
+    return {
+        "parents": parents.astype(np.int64),
+        "heads": heads,
+        "tails": tails,
+        "names": names,
+        "label": label,
+    }
+
+
+def _fill_labels(vertices: np.ndarray, label: np.ndarray) -> np.ndarray:
+    ok = label >= 0
+    if ok.all():
+        return label
+    if not ok.any():
+        raise RigError("skeleton: no vertex belongs to a bone; build the skeleton on this mesh")
+    _, j = cKDTree(vertices[ok]).query(vertices[~ok])
+    out = label.copy()
+    out[~ok] = label[ok][j]
+    return out
+
+
+def _check_influences(max_influences: object) -> int:
+    if isinstance(max_influences, bool) or not isinstance(max_influences, (int, np.integer)):
+        raise RigError(f"max_influences: expected an int >= 1 (got {max_influences!r})")
+    if max_influences < 1:
+        raise RigError(f"max_influences: expected an int >= 1 (got {max_influences})")
+    return int(max_influences)
+
+
+def build_rig(
+    analysis: object,
+    *,
+    skeleton: object | None = None,
+    joints: object | None = None,
+    weights: WeightMethod = "poses",
+    max_influences: int = 4,
+) -> Rig:
+    """A skinned rig of the analysis' reference pose, learnt from its poses.
+
+    Parameters
+    ----------
+    analysis : PoseAnalysis
+        Poses of one model (the rig's rest pose is ``analysis.reference``).
+    skeleton : Skeleton, optional
+        Default: :func:`~spectralpose.skeleton.extract_skeleton` of the reference (with the
+        analysis' spectrum when it has one).
+    joints : Joints, optional
+        Default: :func:`~spectralpose.joints.detect_joints` of the skeleton with the analysis.
+    weights : {"poses", "heat"}
+        ``"poses"``: learnt from every pose's matched positions (module
+        :mod:`~spectralpose.rig.weights`); ``"heat"``: bone heat on the reference alone.
+    max_influences : int, default 4
+        Joints per vertex at most.
+
+    Returns
+    -------
+    Rig
+        One joint per bone of ``joints`` (the bone from a joint to its parent joint turns about
+        the parent), the root the trunk bone; ``rig.analysis`` is kept for :meth:`Rig.fit_pose`.
+
+    Raises
+    ------
+    RigError
+        The skeleton has a cycle, the joints make no bone, the analysis found a single rigid
+        part (nothing articulates: use :func:`build_rig_from_mesh`), bad options.
+    """
+    from ..analysis import PoseAnalysis
+
+    if not isinstance(analysis, PoseAnalysis):
+        raise RigError(
+            f"analysis: expected a PoseAnalysis (got {type(analysis).__name__}); for a single "
+            "mesh use build_rig_from_mesh"
+        )
+    if weights not in ("poses", "heat"):
+        raise RigError(f"weights: unknown {weights!r}; use 'poses' or 'heat'")
+    k_max = _check_influences(max_influences)
+    if analysis.n_parts < 2 and weights == "poses":
+        raise RigError(
+            f"analysis: found {analysis.n_parts} rigid part(s), nothing articulates between its "
+            "poses; pass poses that bend, or use build_rig_from_mesh(mesh) (heat weights)"
+        )
+    t0 = time.perf_counter()
+    ref = analysis.reference
+    if skeleton is None:
+        from ..skeleton import extract_skeleton
+
+        spectra = analysis.spectra
+        spec = spectra[analysis.parameters.reference] if spectra is not None else None
+        skeleton = extract_skeleton(ref, spectrum=spec)
+    if joints is None:
+        from ..joints import detect_joints
+
+        joints = detect_joints(skeleton, analysis)  # type: ignore[arg-type]
+    t_skel = time.perf_counter() - t0
+    hier = _hierarchy(skeleton, joints)
+    label = _fill_labels(ref.vertices, hier["label"])
+    nj = len(hier["names"])
+    info: dict = {"n_poses": len(analysis.meshes)}
+    t1 = time.perf_counter()
+    targets = analysis.matched_positions()
+    if weights == "poses":
+        hier["heads"] = _pivots(ref.vertices, np.stack(targets), label, hier["heads"], hier["parents"])
+        hier["tails"] = _tails(hier["heads"], hier["tails"], hier["parents"])
+    kin = _Kinematics.of(ref.vertices, hier["heads"], hier["parents"])
+    if weights == "heat":
+        w = heat_weights(
+            ref.vertices, ref.faces, hier["heads"], hier["tails"], label, max_influences=k_max
+        )
+    else:
+        surfaces = [
+            Surface.of(m.vertices / np.sqrt(m.area / ref.area), m.faces) for m in analysis.meshes
+        ]
+        w = _learn_weights(kin, ref.faces, targets, surfaces, label, nj, k_max, info)
+    info["seconds"] = {"skeleton_joints": t_skel, "weights": time.perf_counter() - t1}
+    return _make(ref, hier, w, weights, info, analysis)
+
+
+#: A joint must turn by about this much (degrees) relative to its parent, over the poses, before
+#: the poses move its pivot away from the skeleton's joint (Tikhonov weight of the skeleton's
+#: position in the pivot least squares).
+PIVOT_PRIOR_DEGREES = 5.0
+
+
+def _rigid_fits(x: np.ndarray, y: np.ndarray, label: np.ndarray, nj: int) -> tuple:
+    """Free robust rigid motion (R, t) of every joint's vertices in every pose: (P, J, 3, 3),
+    (P, J, 3) and which joints had enough vertices (J,)."""
+    n_p = y.shape[0]
+    rot = np.broadcast_to(np.eye(3), (n_p, nj, 3, 3)).copy()
+    trans = np.zeros((n_p, nj, 3))
+    count = np.bincount(label, minlength=nj)
+    ok = count >= 6
+    for j in np.flatnonzero(ok):
+        sel = label == j
+        xs = x[sel]
+        for p in range(n_p):
+            ys = y[p, sel]
+            wt = np.ones(xs.shape[0])
+            for _ in range(3):  # IRLS with Cauchy weights
+                xm = (wt @ xs) / wt.sum()
+                ym = (wt @ ys) / wt.sum()
+                r = _quat.kabsch(xs - xm, ys - ym, wt)
+                t = ym - r @ xm
+                wt = _cauchy(xs @ r.T + t - ys)
+            rot[p, j], trans[p, j] = r, t
+    return rot, trans, ok
+
+
+def _pivots(
+    x: np.ndarray, y: np.ndarray, label: np.ndarray, heads: np.ndarray, parents: np.ndarray
+) -> np.ndarray:
+    """Rest pivots that the poses agree on: the point that joint ``j``'s and its parent's
+    rigid motions move alike in every pose (least squares over the poses, pulled towards the
+    skeleton's joint by :data:`PIVOT_PRIOR_DEGREES`)."""
+    nj = heads.shape[0]
+    rot, trans, ok = _rigid_fits(x, y, label, nj)
+    out = heads.copy()
+    alpha = y.shape[0] * (2 * np.sin(np.radians(PIVOT_PRIOR_DEGREES) / 2)) ** 2
+    for j in range(nj):
+        k = parents[j]
+        if k < 0 or not (ok[j] and ok[k]):
+            continue
+        d = rot[:, j] - rot[:, k]  # (P, 3, 3)
+        a = np.einsum("pab,pac->bc", d, d) + alpha * np.eye(3)
+        b = np.einsum("pab,pa->b", d, trans[:, k] - trans[:, j]) + alpha * heads[j]
+        out[j] = np.linalg.solve(a, b)
+    return out
+
+
+def _tails(heads: np.ndarray, tails: np.ndarray, parents: np.ndarray) -> np.ndarray:
+    """A bone's tail at its (first) child's pivot; limb ends keep theirs."""
+    out = tails.copy()
+    for j in range(heads.shape[0] - 1, 0, -1):
+        out[parents[j]] = heads[j]
+    return out
+
+
+def _learn_weights(
+    kin: _Kinematics,
+    faces: np.ndarray,
+    targets: list[np.ndarray],
+    surfaces: list[Surface] | None,
+    label: np.ndarray,
+    nj: int,
+    k_max: int,
+    info: dict,
+) -> object:
+    y = np.stack(targets)
+    diag = float(np.linalg.norm(np.ptp(kin.rest, axis=0)))
+    cand = candidate_joints(kin.parents, label)
+    w = one_hot(label, nj)
+    inits: list = [None] * y.shape[0]
+    history = []
+    for _ in range(WEIGHT_ITERATIONS):
+        rots, trans, robust, rms, snapped = [], [], [], [], []
+        for p in range(y.shape[0]):
+            surface = None if surfaces is None else surfaces[p]
+            rot, t, res, yp = fit_surface(kin, w, faces, y[p], surface, init=inits[p], rounds=1)
+            snapped.append(yp)
+            inits[p] = (rot, t)
+            rw, pos = _fk(kin, rot, t)
+            rots.append(rw)
+            trans.append(pos - np.einsum("jab,jb->ja", rw, kin.joints))
+            robust.append(_cauchy(res))
+            rms.append(float(np.sqrt(np.mean(np.sum(res**2, axis=1)))) / diag)
+        history.append(float(np.mean(rms)))
+        w = solve_weights(
+            kin.rest,
+            np.stack(snapped),
+            np.stack(rots),
+            np.stack(trans),
+            cand,
+            np.stack(robust),
+            max_influences=k_max,
+            diagonal=diag,
+        )
+    info["fit_rms_history"] = history
+    return w
+
+
+def _make(
+    mesh: Mesh, hier: dict, w: object, method: str, info: dict, analysis: object | None
+) -> Rig:
+    return Rig(
+        rest_vertices=_readonly(mesh.vertices),
+        faces=_readonly(mesh.faces),
+        joint_positions=_readonly(hier["heads"]),
+        parents=_readonly(hier["parents"]),
+        joint_names=hier["names"],
+        bone_tails=_readonly(hier["tails"]),
+        weights=w,  # type: ignore[arg-type]
+        method=method,
+        info=info,
+        analysis=analysis,
+    )
+
+
+def build_rig_from_mesh(
+    mesh: Mesh,
+    *,
+    skeleton: object | None = None,
+    joints: object | None = None,
+    max_influences: int = 4,
+) -> Rig:
+    """A rig of a single mesh: its skeleton's branch points and ends as joints (or ``joints``),
+    bone-heat weights (the entry point for a target with one pose, e.g. a pose transfer).
+
+    Parameters
+    ----------
+    mesh : Mesh
+    skeleton : Skeleton, optional
+        Default: :func:`~spectralpose.skeleton.extract_skeleton` of ``mesh``.
+    joints : Joints, optional
+        Default: :func:`~spectralpose.joints.detect_joints` without poses (branch points and
+        ends only: elbows and knees need the poses, or joints given here).
+    max_influences : int, default 4
+
+    Returns
+    -------
+    Rig
+        ``method == "heat"``, ``analysis`` None (fit poses to (n, 3) positions).
+    """
+    if not isinstance(mesh, Mesh):
+        raise RigError(f"mesh: expected a spectralpose.Mesh (got {type(mesh).__name__})")
+    k_max = _check_influences(max_influences)
+    if skeleton is None:
+        from ..skeleton import extract_skeleton
+
+        skeleton = extract_skeleton(mesh)
+    if joints is None:
+        from ..joints import detect_joints
+
+        joints = detect_joints(skeleton)  # type: ignore[arg-type]
+    hier = _hierarchy(skeleton, joints)
+    if hier["label"].shape[0] != mesh.n_vertices:
+        raise RigError(
+            f"skeleton: built on a mesh of {hier['label'].shape[0]} vertices, this one has "
+            f"{mesh.n_vertices}; build the skeleton on this mesh"
+        )
+    label = _fill_labels(mesh.vertices, hier["label"])
+    w = heat_weights(
+        mesh.vertices, mesh.faces, hier["heads"], hier["tails"], label, max_influences=k_max
+    )
+    return _make(mesh, hier, w, "heat", {}, None)
+
+
+_ = _quat  # re-exported helpers live in _quat

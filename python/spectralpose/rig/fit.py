@@ -1,0 +1,407 @@
+"""Fitting a rig pose to target positions of the rest vertices (robust Gauss-Newton on the
+skinned mesh), and getting those targets from an analysis pose or a new, unregistered mesh."""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sps
+from threadpoolctl import threadpool_limits
+
+from ..errors import RigError
+from ..mesh import Mesh
+from . import _quat
+from .model import Pose, Rig
+
+__all__ = ["fit_pose", "pose_targets"]
+
+#: Gauss-Newton iterations of a pose fit (each one a 3J + 3 linear solve); the energy usually
+#: stops falling after 5-10.
+FIT_ITERATIONS = 15
+
+#: Residuals beyond this many robust standard deviations (1.4826 median absolute residual)
+#: are down-weighted (Cauchy weights): a correspondence's few wrong matches must not pull
+#: the pose.
+ROBUST_SCALE = 3.0
+
+
+@dataclass(frozen=True)
+class _Kinematics:
+    """What a fit needs of a rig (so that the weight learning can fit before a Rig exists)."""
+
+    rest: np.ndarray  # (n, 3)
+    joints: np.ndarray  # (J, 3)
+    parents: np.ndarray  # (J,)
+    subtree: np.ndarray  # (J, J) float: S[j, k] = 1 if j is k or a descendant of k
+
+    @classmethod
+    def of(cls, rest: np.ndarray, joints: np.ndarray, parents: np.ndarray) -> _Kinematics:
+        nj = joints.shape[0]
+        s = np.eye(nj)
+        for j in range(nj):  # parents come before children
+            k = parents[j]
+            while k >= 0:
+                s[j, k] = 1.0
+                k = parents[k]
+        return cls(rest, joints, parents, s)
+
+
+def _fk(kin: _Kinematics, rot: np.ndarray, trans: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    c, par = kin.joints, kin.parents
+    rw = np.empty_like(rot)
+    p = np.empty_like(c)
+    for j in range(c.shape[0]):
+        k = par[j]
+        if k < 0:
+            rw[j], p[j] = rot[j], c[j] + trans
+        else:
+            rw[j] = rw[k] @ rot[j]
+            p[j] = p[k] + rw[k] @ (c[j] - c[k])
+    return rw, p
+
+
+def _cauchy(res: np.ndarray) -> np.ndarray:
+    r = np.linalg.norm(res, axis=-1)
+    sigma = ROBUST_SCALE * 1.4826 * np.median(r) + 1e-300
+    return 1.0 / (1.0 + (r / sigma) ** 2)
+
+
+def _initial(
+    kin: _Kinematics, label: np.ndarray, y: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Top-down rigid fit: the root's vertices by a free rigid motion, every other joint's by a
+    rotation about its (already placed) pivot; joints with fewer than 6 vertices keep their
+    parent's frame."""
+    x, c, par = kin.rest, kin.joints, kin.parents
+    nj = c.shape[0]
+    rot = np.broadcast_to(np.eye(3), (nj, 3, 3)).copy()
+    rw = np.empty_like(rot)
+    p = np.empty_like(c)
+    for j in range(nj):
+        sel = np.flatnonzero(label == j)
+        if par[j] < 0:
+            if sel.size < 6:
+                sel = np.arange(x.shape[0])
+            xm, ym = x[sel].mean(axis=0), y[sel].mean(axis=0)
+            r = _quat.kabsch(x[sel] - xm, y[sel] - ym, np.ones(sel.size))
+            rot[j], rw[j] = r, r
+            p[j] = r @ (c[j] - xm) + ym
+            continue
+        k = par[j]
+        p[j] = p[k] + rw[k] @ (c[j] - c[k])
+        if sel.size >= 6:
+            rw[j] = _quat.kabsch(x[sel] - c[j], y[sel] - p[j], np.ones(sel.size))
+        else:
+            rw[j] = rw[k]
+        rot[j] = rw[k].T @ rw[j]
+    root = int(np.flatnonzero(par < 0)[0])
+    return rot, p[root] - c[root]
+
+
+def _skin(
+    kin: _Kinematics, w: sps.csr_matrix, rw: np.ndarray, p: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    coo = w.tocoo()
+    rows, cols, vals = coo.row, coo.col, coo.data
+    x = kin.rest
+    u = np.einsum("kab,kb->ka", rw[cols], x[rows] - kin.joints[cols]) + p[cols]
+    n = x.shape[0]
+    v = np.stack([np.bincount(rows, vals * u[:, a], minlength=n) for a in range(3)], axis=1)
+    return v, u, rows, cols, vals
+
+
+def fit_targets(
+    kin: _Kinematics,
+    w: sps.csr_matrix,
+    y: np.ndarray,
+    *,
+    init: tuple[np.ndarray, np.ndarray] | None = None,
+    iterations: int = FIT_ITERATIONS,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Local rotations (J, 3, 3), root translation (3,) and per-vertex residual vectors (n, 3)
+    of the skinned rest mesh best matching ``y`` (robust, Levenberg-Marquardt damped)."""
+    nj = kin.joints.shape[0]
+    n = kin.rest.shape[0]
+    if init is None:
+        label = np.asarray(w.argmax(axis=1)).ravel()
+        rot, trans = _initial(kin, label, y)
+    else:
+        rot, trans = init[0].copy(), init[1].copy()
+    rw, p = _fk(kin, rot, trans)
+    v, u, rows, cols, vals = _skin(kin, w, rw, p)
+    res = v - y
+    rho = _cauchy(res)
+    energy = float(np.sum(rho * np.sum(res**2, axis=1)))
+    lam = 1e-6
+    ws = w @ sps.csr_matrix(kin.subtree)  # (n, J): weight of each joint's subtree
+    ws = ws.toarray()
+    for _ in range(iterations):
+        # a[i, k] = sum_{j in subtree(k)} w_ij (u_ij - p_k)
+        wu = [sps.csr_matrix((vals * u[:, d], (rows, cols)), shape=(n, nj)) for d in range(3)]
+        a = np.stack([(m @ kin.subtree) - ws * p[None, :, d] for d, m in enumerate(wu)], -1)
+        jac = np.zeros((n, 3, nj, 3))
+        ax, ay, az = a[..., 0], a[..., 1], a[..., 2]
+        jac[:, 0, :, 1], jac[:, 0, :, 2] = az, -ay
+        jac[:, 1, :, 0], jac[:, 1, :, 2] = -az, ax
+        jac[:, 2, :, 0], jac[:, 2, :, 1] = ay, -ax
+        jm = np.concatenate(
+            [jac.reshape(n, 3, 3 * nj), np.broadcast_to(np.eye(3), (n, 3, 3))], axis=2
+        ).reshape(3 * n, 3 * nj + 3)
+        sw = np.repeat(np.sqrt(rho), 3)
+        jw = jm * sw[:, None]
+        h = jw.T @ jw
+        g = jw.T @ (res.reshape(-1) * sw)
+        scale = np.maximum(np.diag(h), 1e-12 * (np.trace(h) + 1e-300))
+        improved = False
+        for _try in range(6):
+            step = np.linalg.solve(h + lam * np.diag(scale), -g)
+            d_rot = _quat.rotvec_to_matrix(step[: 3 * nj].reshape(nj, 3))
+            new_rot = np.empty_like(rot)
+            for j in range(nj):
+                k = kin.parents[j]
+                if k < 0:
+                    new_rot[j] = d_rot[j] @ rot[j]
+                else:
+                    new_rot[j] = rw[k].T @ d_rot[j] @ rw[k] @ rot[j]
+            new_trans = trans + step[3 * nj :]
+            nrw, np_ = _fk(kin, new_rot, new_trans)
+            nv, nu, *_ = _skin(kin, w, nrw, np_)
+            nres = nv - y
+            e = float(np.sum(rho * np.sum(nres**2, axis=1)))
+            if e < energy:
+                rot, trans, rw, p, u, res = new_rot, new_trans, nrw, np_, nu, nres
+                lam = max(lam / 10, 1e-9)
+                improved = True
+                break
+            lam *= 10
+        if not improved:
+            break
+        rho = _cauchy(res)
+        e_new = float(np.sum(rho * np.sum(res**2, axis=1)))
+        if abs(energy - e_new) <= 1e-10 * max(energy, 1e-300):
+            energy = e_new
+            break
+        energy = e_new
+    # re-orthonormalize
+    rot = _quat.to_matrix(_quat.from_matrix(rot))
+    return rot, trans, res
+
+
+#: Rounds of "skin the rest mesh into the fitted pose, move each vertex's target to the target
+#: surface's nearest point (on its tangent plane), refit": a correspondence's matches slide
+#: along the surface by up to a few percent of the diagonal, which no pose explains; the
+#: target surface itself says where the skin must lie.
+SNAP_ROUNDS = 3
+
+#: A snapped target is kept only where the skinned normal and the surface normal there agree
+#: within this angle (degrees): not onto the facing side of a touching limb.
+SNAP_MAX_ANGLE = 60.0
+
+
+def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Area-weighted unit vertex normals of (vertices, faces), (n, 3) float64."""
+    fn = np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]])
+    n = np.zeros_like(vertices)
+    for c in range(3):
+        np.add.at(n, faces[:, c], fn)
+    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+
+
+@dataclass(frozen=True)
+class Surface:
+    """A target pose's surface, scaled to the reference's size, for snapping."""
+
+    vertices: np.ndarray
+    normals: np.ndarray
+    tree: object
+
+    @classmethod
+    def of(cls, vertices: np.ndarray, faces: np.ndarray) -> Surface:
+        from scipy.spatial import cKDTree
+
+        return cls(vertices, vertex_normals(vertices, faces), cKDTree(vertices))
+
+
+def snap(pred: np.ndarray, pred_normals: np.ndarray, surface: Surface, old: np.ndarray) -> np.ndarray:
+    """Targets moved to the tangent plane of the surface's nearest vertex where the normals
+    agree; elsewhere the old ones."""
+    _, k = surface.tree.query(pred)  # type: ignore[attr-defined]
+    nk = surface.normals[k]
+    q = pred - nk * np.sum(nk * (pred - surface.vertices[k]), axis=1, keepdims=True)
+    ok = np.sum(nk * pred_normals, axis=1) > np.cos(np.radians(SNAP_MAX_ANGLE))
+    return np.where(ok[:, None], q, old)
+
+
+def fit_surface(
+    kin: _Kinematics,
+    w: sps.csr_matrix,
+    faces: np.ndarray,
+    y: np.ndarray,
+    surface: Surface | None,
+    *,
+    init: tuple[np.ndarray, np.ndarray] | None = None,
+    iterations: int = FIT_ITERATIONS,
+    rounds: int = SNAP_ROUNDS,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`fit_targets`, then ``rounds`` of snapping to ``surface`` and refitting. Returns
+    rotations, translation, residuals and the final targets."""
+    rot, trans, res = fit_targets(kin, w, y, init=init, iterations=iterations)
+    if surface is None:
+        return rot, trans, res, y
+    target = y
+    for _ in range(rounds):
+        pred = target + res
+        target = snap(pred, vertex_normals(pred, faces), surface, y)
+        rot, trans, res = fit_targets(kin, w, target, init=(rot, trans), iterations=iterations)
+    return rot, trans, res, target
+
+
+def pose_targets(rig: Rig, target: object) -> np.ndarray:
+    """Where every rest vertex of ``rig`` lies in ``target``, (n, 3) float64.
+
+    ``target`` is a pose index of the rig's analysis (its matched positions), a new
+    unregistered :class:`~spectralpose.mesh.Mesh` of the same model (matched to the reference
+    with the analysis' correspondence: its spectrum, a Shape-DNA check, the spectral map and
+    the mirror fix; scaled to the reference's size), or an (n, 3) array of positions.
+    """
+    analysis = rig.analysis
+    if isinstance(target, (int, np.integer)) and not isinstance(target, bool):
+        if analysis is None:
+            raise RigError(
+                "target: a pose index needs the rig's analysis (this rig has none); pass a Mesh "
+                "or an (n, 3) array of positions"
+            )
+        n_poses = len(analysis.meshes)  # type: ignore[attr-defined]
+        if not -n_poses <= int(target) < n_poses:
+            raise RigError(f"target: pose index {int(target)} out of range for {n_poses} poses")
+        return analysis.matched_positions()[int(target)]  # type: ignore[attr-defined]
+    if isinstance(target, Mesh):
+        return _match_mesh(rig, target)
+    y = np.asarray(target, dtype=np.float64)
+    if y.shape != rig.rest_vertices.shape:
+        raise RigError(
+            f"target: expected a pose index, a Mesh or ({rig.n_vertices}, 3) positions (got "
+            f"{type(target).__name__} of shape {getattr(y, 'shape', None)})"
+        )
+    if not np.all(np.isfinite(y)):
+        raise RigError("target: positions contain NaN or inf; pass finite positions")
+    return y
+
+
+def _surface_of(rig: Rig, target: object) -> Surface | None:
+    """The target's own surface (scaled like its targets), None for bare positions."""
+    analysis = rig.analysis
+    if isinstance(target, (int, np.integer)) and not isinstance(target, bool):
+        mesh = analysis.meshes[int(target)]  # type: ignore[union-attr]
+    elif isinstance(target, Mesh):
+        mesh = target.main_component(what="target")
+    else:
+        return None
+    scale = np.sqrt(mesh.area / analysis.reference.area)  # type: ignore[union-attr]
+    return Surface.of(mesh.vertices / scale, mesh.faces)
+
+
+def _match_mesh(rig: Rig, mesh: Mesh) -> np.ndarray:
+    from .. import analysis as an
+    from ..correspondence import intrinsic_symmetry, map_orientation
+    from ..dna import shape_dna, shape_dna_distance
+    from ..spectrum import LaplaceOperator
+
+    analysis = rig.analysis
+    if analysis is None:
+        raise RigError(
+            "target: matching a new mesh needs the rig's analysis (build_rig(analysis)); "
+            "pass (n, 3) positions instead"
+        )
+    ref_mesh = analysis.reference  # type: ignore[attr-defined]
+    params = analysis.parameters  # type: ignore[attr-defined]
+    schedules = params.schedules
+    pose = mesh.main_component(what="target")
+    k = max(max(kk for kk, _ in schedules), 11)
+    if k >= pose.n_vertices:
+        raise RigError(f"target: {pose.n_vertices} vertices are too few for {k} eigenpairs")
+    with threadpool_limits(1):
+        ref_spec = _reference_spectrum(rig, k)
+        spec = LaplaceOperator(pose).spectrum(k, tol=an.SPECTRUM_TOL)
+    dna_ref = shape_dna(ref_spec, 10, normalization="area")
+    norm = shape_dna_distance(dna_ref, np.zeros_like(dna_ref))
+    dist = shape_dna_distance(dna_ref, shape_dna(spec, 10, normalization="area")) / norm
+    if dist > an.DIFFERENT_MODEL_RTOL:
+        raise RigError(
+            f"target: its Shape-DNA differs from the rig's reference by {dist:.2f} (relative; "
+            f"poses of one model stay below {an.DIFFERENT_MODEL_RTOL}); pass a pose of the "
+            "model the rig was built from"
+        )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        corr = an._match(
+            an._for_matching(ref_spec, schedules),
+            an._for_matching(spec, schedules),
+            ref_mesh,
+            pose,
+            schedules,
+        )
+    match = corr.match
+    if map_orientation(ref_mesh, pose, match) < an.MIRRORED_BELOW:
+        with threadpool_limits(1):
+            sym = intrinsic_symmetry(ref_spec, ref_mesh)
+        if sym is not None:
+            match = match[sym]
+    return pose.vertices[match] / np.sqrt(spec.area / ref_spec.area)
+
+
+def _reference_spectrum(rig: Rig, k: int) -> object:
+    from ..spectrum import LaplaceOperator
+
+    cache = rig.info.setdefault("_cache", {})
+    spectra = getattr(rig.analysis, "spectra", None)
+    ref = rig.analysis.parameters.reference  # type: ignore[union-attr]
+    if spectra is not None and spectra[ref].k >= k:
+        return spectra[ref]
+    if "spectrum" not in cache:
+        from .. import analysis as an
+
+        cache["spectrum"] = LaplaceOperator(rig.analysis.reference).spectrum(  # type: ignore[union-attr]
+            k, tol=an.SPECTRUM_TOL
+        )
+    return cache["spectrum"]
+
+
+def fit_pose(rig: Rig, target: object, *, iterations: int = FIT_ITERATIONS) -> Pose:
+    """The rig pose that best reproduces ``target``.
+
+    Parameters
+    ----------
+    rig : Rig
+    target : int, Mesh or (n, 3) array_like
+        A pose index of the rig's analysis, a new unregistered mesh of the model, or the
+        positions of the rest vertices (see :func:`pose_targets`).
+    iterations : int, default FIT_ITERATIONS
+        Gauss-Newton iterations.
+
+    Returns
+    -------
+    Pose
+        Local rotations and root translation; ``residual`` is the RMS distance between the
+        skinned mesh and the targets.
+
+    Raises
+    ------
+    RigError
+        An index out of range, a mesh of another model (Shape-DNA check), positions of the
+        wrong shape or not finite.
+    """
+    y = pose_targets(rig, target)
+    surface = _surface_of(rig, target)
+    kin = _Kinematics.of(rig.rest_vertices, rig.joint_positions, rig.parents)
+    rot, trans, res, _ = fit_surface(
+        kin, rig.weights, rig.faces, y, surface, iterations=iterations
+    )
+    return Pose(
+        _quat.from_matrix(rot),
+        trans,
+        rig.joint_names,
+        residual=float(np.sqrt(np.mean(np.sum(res**2, axis=1)))),
+    )
