@@ -1,8 +1,23 @@
-"""Rigs learnt from poses (paper Section 7.2): hierarchy, skin weights, posing, animation,
-glTF and BVH export."""
+"""Rigs learnt from poses (paper Section 7.2): hierarchy, skin weights, posing, key-frame
+animation, glTF and BVH export."""
 
+from .animation import Animation, interpolate
 from .build import build_rig, build_rig_from_mesh
+from .bvh import save_bvh
 from .fit import fit_pose, pose_targets
+from .gltf import read_glb, save_gltf
 from .model import Pose, Rig
 
-__all__ = ["Pose", "Rig", "build_rig", "build_rig_from_mesh", "fit_pose", "pose_targets"]
+__all__ = [
+    "Animation",
+    "Pose",
+    "Rig",
+    "build_rig",
+    "build_rig_from_mesh",
+    "fit_pose",
+    "interpolate",
+    "pose_targets",
+    "read_glb",
+    "save_bvh",
+    "save_gltf",
+]

@@ -11,7 +11,7 @@ from scipy.spatial import cKDTree
 from ..errors import RigError
 from ..mesh import Mesh
 from . import _quat
-from .fit import Surface, _fk, _Kinematics, _cauchy, fit_surface
+from .fit import Surface, _cauchy, _fk, _Kinematics, fit_surface
 from .model import Rig, _readonly
 from .weights import candidate_joints, heat_weights, one_hot, solve_weights
 
@@ -79,7 +79,9 @@ def _hierarchy(skel: object, joints: object) -> dict:
         "root" if r == 0 else f"bone{r:02d}_{'tip' if kinds[r] == 'end' else 'joint'}"
         for r in range(len(order))
     )
-    label = np.where(vb >= 0, np.array([new.get(int(b), -1) for b in range(bones.shape[0])] + [-1])[vb], -1)
+    label = np.where(
+        vb >= 0, np.array([new.get(int(b), -1) for b in range(bones.shape[0])] + [-1])[vb], -1
+    )
     return {
         "parents": parents.astype(np.int64),
         "heads": heads,
@@ -143,8 +145,10 @@ def build_rig(
     Raises
     ------
     RigError
-        The skeleton has a cycle, the joints make no bone, the analysis found a single rigid
-        part (nothing articulates: use :func:`build_rig_from_mesh`), bad options.
+        The skeleton has a cycle, the joints make no bone, bad options. An analysis with a
+        single rigid part is handled: the joints come from the skeleton's bending across the
+        poses (:func:`~spectralpose.joints.detect_joints`), the parts only place the root
+        (the procedural quadruped's three poses give one part and a correct rig).
     """
     from ..analysis import PoseAnalysis
 
@@ -156,11 +160,6 @@ def build_rig(
     if weights not in ("poses", "heat"):
         raise RigError(f"weights: unknown {weights!r}; use 'poses' or 'heat'")
     k_max = _check_influences(max_influences)
-    if analysis.n_parts < 2 and weights == "poses":
-        raise RigError(
-            f"analysis: found {analysis.n_parts} rigid part(s), nothing articulates between its "
-            "poses; pass poses that bend, or use build_rig_from_mesh(mesh) (heat weights)"
-        )
     t0 = time.perf_counter()
     ref = analysis.reference
     if skeleton is None:
@@ -181,7 +180,9 @@ def build_rig(
     t1 = time.perf_counter()
     targets = analysis.matched_positions()
     if weights == "poses":
-        hier["heads"] = _pivots(ref.vertices, np.stack(targets), label, hier["heads"], hier["parents"])
+        hier["heads"] = _pivots(
+            ref.vertices, np.stack(targets), label, hier["heads"], hier["parents"]
+        )
         hier["tails"] = _tails(hier["heads"], hier["tails"], hier["parents"])
     kin = _Kinematics.of(ref.vertices, hier["heads"], hier["parents"])
     if weights == "heat":
@@ -192,7 +193,7 @@ def build_rig(
         surfaces = [
             Surface.of(m.vertices / np.sqrt(m.area / ref.area), m.faces) for m in analysis.meshes
         ]
-        w = _learn_weights(kin, ref.faces, targets, surfaces, label, nj, k_max, info)
+        w = _learn_weights(kin, hier["tails"], ref.faces, targets, surfaces, label, nj, k_max, info)
     info["seconds"] = {"skeleton_joints": t_skel, "weights": time.perf_counter() - t1}
     return _make(ref, hier, w, weights, info, analysis)
 
@@ -258,6 +259,7 @@ def _tails(heads: np.ndarray, tails: np.ndarray, parents: np.ndarray) -> np.ndar
 
 def _learn_weights(
     kin: _Kinematics,
+    tails: np.ndarray,
     faces: np.ndarray,
     targets: list[np.ndarray],
     surfaces: list[Surface] | None,
@@ -268,7 +270,7 @@ def _learn_weights(
 ) -> object:
     y = np.stack(targets)
     diag = float(np.linalg.norm(np.ptp(kin.rest, axis=0)))
-    cand = candidate_joints(kin.parents, label)
+    cand = candidate_joints(kin.parents, label, kin.rest, faces)
     w = one_hot(label, nj)
     inits: list = [None] * y.shape[0]
     history = []

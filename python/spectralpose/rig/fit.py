@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sps
@@ -64,13 +65,11 @@ def _fk(kin: _Kinematics, rot: np.ndarray, trans: np.ndarray) -> tuple[np.ndarra
 
 def _cauchy(res: np.ndarray) -> np.ndarray:
     r = np.linalg.norm(res, axis=-1)
-    sigma = ROBUST_SCALE * 1.4826 * np.median(r) + 1e-300
+    sigma = max(ROBUST_SCALE * 1.4826 * float(np.median(r)), 1e-12 * float(r.max()), 1e-300)
     return 1.0 / (1.0 + (r / sigma) ** 2)
 
 
-def _initial(
-    kin: _Kinematics, label: np.ndarray, y: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
+def _initial(kin: _Kinematics, label: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Top-down rigid fit: the root's vertices by a free rigid motion, every other joint's by a
     rotation about its (already placed) pivot; joints with fewer than 6 vertices keep their
     parent's frame."""
@@ -202,7 +201,9 @@ SNAP_MAX_ANGLE = 60.0
 
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Area-weighted unit vertex normals of (vertices, faces), (n, 3) float64."""
-    fn = np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]])
+    fn = np.cross(
+        vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]]
+    )
     n = np.zeros_like(vertices)
     for c in range(3):
         np.add.at(n, faces[:, c], fn)
@@ -224,7 +225,9 @@ class Surface:
         return cls(vertices, vertex_normals(vertices, faces), cKDTree(vertices))
 
 
-def snap(pred: np.ndarray, pred_normals: np.ndarray, surface: Surface, old: np.ndarray) -> np.ndarray:
+def snap(
+    pred: np.ndarray, pred_normals: np.ndarray, surface: Surface, old: np.ndarray
+) -> np.ndarray:
     """Targets moved to the tangent plane of the surface's nearest vertex where the normals
     agree; elsewhere the old ones."""
     _, k = surface.tree.query(pred)  # type: ignore[attr-defined]
@@ -352,7 +355,7 @@ def _match_mesh(rig: Rig, mesh: Mesh) -> np.ndarray:
     return pose.vertices[match] / np.sqrt(spec.area / ref_spec.area)
 
 
-def _reference_spectrum(rig: Rig, k: int) -> object:
+def _reference_spectrum(rig: Rig, k: int) -> Any:
     from ..spectrum import LaplaceOperator
 
     cache = rig.info.setdefault("_cache", {})
@@ -396,9 +399,7 @@ def fit_pose(rig: Rig, target: object, *, iterations: int = FIT_ITERATIONS) -> P
     y = pose_targets(rig, target)
     surface = _surface_of(rig, target)
     kin = _Kinematics.of(rig.rest_vertices, rig.joint_positions, rig.parents)
-    rot, trans, res, _ = fit_surface(
-        kin, rig.weights, rig.faces, y, surface, iterations=iterations
-    )
+    rot, trans, res, _ = fit_surface(kin, rig.weights, rig.faces, y, surface, iterations=iterations)
     return Pose(
         _quat.from_matrix(rot),
         trans,

@@ -13,7 +13,7 @@ frame) as a unit quaternion ``(w, x, y, z)`` and the root's translation. Forward
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 import scipy.sparse as sps
@@ -169,7 +169,7 @@ class Rig:
     weights: sps.csr_matrix
     method: str
     info: dict = field(default_factory=dict, repr=False)
-    analysis: object | None = field(default=None, repr=False)
+    analysis: Any = field(default=None, repr=False)
 
     @property
     def n_joints(self) -> int:

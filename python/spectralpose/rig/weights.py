@@ -31,20 +31,36 @@ RIDGE = 1e-3
 MIN_WEIGHT = 1e-4
 
 
-def candidate_joints(parents: np.ndarray, label: np.ndarray) -> np.ndarray:
-    """(n, C) int64: each vertex's own joint first, then its parent and its children; -1
-    pads."""
+def candidate_joints(
+    parents: np.ndarray, label: np.ndarray, vertices: np.ndarray, faces: np.ndarray
+) -> np.ndarray:
+    """(n, 3) int64: each vertex's own joint, its parent, and the one child of its own joint
+    whose vertices are geodesically nearest (along the mesh's edges); -1 pads (the root's
+    parent, a leaf's child). Only the nearest child: at a branch point (hips, shoulders) a
+    vertex of the parent bone must not blend with the limb on the other side."""
+    from scipy.sparse.csgraph import dijkstra
+
+    n = label.shape[0]
     nj = parents.shape[0]
-    nbr: list[list[int]] = [[j] for j in range(nj)]
+    out = np.full((n, 3), -1, dtype=np.int64)
+    out[:, 0] = label
+    out[:, 1] = parents[label]
+    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    length = np.linalg.norm(vertices[e[:, 0]] - vertices[e[:, 1]], axis=1)
+    graph = sps.csr_matrix((length, (e[:, 0], e[:, 1])), shape=(n, n))
+    graph = graph.maximum(graph.T)
+    dist = np.full((n, nj), np.inf)
+    has_children = np.zeros(nj, dtype=bool)
+    has_children[parents[parents >= 0]] = True
     for j in range(nj):
-        if parents[j] >= 0:
-            nbr[j].append(int(parents[j]))
-            nbr[int(parents[j])].append(j)
-    width = max(len(x) for x in nbr)
-    table = np.full((nj, width), -1, dtype=np.int64)
-    for j, x in enumerate(nbr):
-        table[j, : len(x)] = x
-    return table[label]
+        if parents[j] >= 0 and has_children[parents[j]] and np.any(label == j):
+            dist[:, j] = dijkstra(graph, indices=np.flatnonzero(label == j), min_only=True)
+    is_child = parents[None, :] == label[:, None]  # (n, J)
+    dist = np.where(is_child, dist, np.inf)
+    best = np.argmin(dist, axis=1)
+    has = np.isfinite(dist[np.arange(n), best])
+    out[has, 2] = best[has]
+    return out
 
 
 def solve_weights(
@@ -91,7 +107,8 @@ def solve_weights(
     best_w = np.zeros((n, width))
     for size in range(1, min(max_influences, width) + 1):
         for subset in itertools.combinations(range(width), size):
-            s = list(subset)
+            s = np.array(subset, dtype=np.int64)
+            own = subset.index(0) if 0 in subset else -1
             ok = valid[:, s].all(axis=1)
             if not ok.any():
                 continue
@@ -103,18 +120,18 @@ def solve_weights(
             kkt[:, size, :size] = 1
             rhs = np.zeros((idx.size, size + 1))
             rhs[:, size] = 1
-            if 0 in s:
-                rhs[:, s.index(0)] = 2 * mu[idx]
+            if own >= 0:
+                rhs[:, own] = 2 * mu[idx]
             sol = np.linalg.solve(kkt, rhs[..., None])[..., 0]
             w = sol[:, :size]
             feasible = np.all(w >= -1e-12, axis=1)
             pull = np.zeros((idx.size, size))
-            if 0 in s:
-                pull[:, s.index(0)] = 1
-            obj = np.einsum("ia,iab,ib->i", w, d[np.ix_(idx, s, s)], w) + mu[idx] * np.sum(
-                (w - pull) ** 2, axis=1
-            )
-            if 0 not in s:
+            if own >= 0:
+                pull[:, own] = 1
+            dss = d[np.ix_(idx, s, s)]
+            quad = np.sum(w[:, :, None] * dss * w[:, None, :], axis=(1, 2))
+            obj = quad + mu[idx] * np.sum((w - pull) ** 2, axis=1)
+            if own < 0:
                 obj += mu[idx]
             better = feasible & (obj < best_obj[idx])
             rows = idx[better]
