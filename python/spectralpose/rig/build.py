@@ -11,7 +11,15 @@ from scipy.spatial import cKDTree
 from ..errors import RigError
 from ..mesh import Mesh
 from . import _quat
-from .fit import Surface, _cauchy, _fk, _Kinematics, fit_surface
+from .fit import (
+    FIT_ITERATIONS,
+    REFIT_ITERATIONS,
+    Surface,
+    _cauchy,
+    _fk,
+    _Kinematics,
+    fit_surface,
+)
 from .model import Rig, _readonly
 from .weights import candidate_joints, heat_weights, one_hot, solve_weights
 
@@ -278,7 +286,16 @@ def _learn_weights(
         rots, trans, robust, rms, snapped = [], [], [], [], []
         for p in range(y.shape[0]):
             surface = None if surfaces is None else surfaces[p]
-            rot, t, res, yp = fit_surface(kin, w, faces, y[p], surface, init=inits[p], rounds=1)
+            rot, t, res, yp = fit_surface(
+                kin,
+                w,
+                faces,
+                y[p],
+                surface,
+                init=inits[p],
+                rounds=1,
+                iterations=FIT_ITERATIONS if inits[p] is None else REFIT_ITERATIONS,
+            )
             snapped.append(yp)
             inits[p] = (rot, t)
             rw, pos = _fk(kin, rot, t)

@@ -14,13 +14,19 @@ from threadpoolctl import threadpool_limits
 from ..errors import RigError
 from ..mesh import Mesh
 from . import _quat
-from .model import Pose, Rig
+from .model import Pose, Rig, dominant_joint
 
 __all__ = ["fit_pose", "pose_targets"]
 
 #: Gauss-Newton iterations of a pose fit (each one a 3J + 3 linear solve); the energy usually
 #: stops falling after 5-10.
 FIT_ITERATIONS = 15
+
+#: Iterations of each refit after a snap (it starts from the previous fit).
+REFIT_ITERATIONS = 5
+
+#: A fit stops when an iteration lowers the robust energy by less than this fraction.
+FIT_TOL = 1e-5
 
 #: Residuals beyond this many robust standard deviations (1.4826 median absolute residual)
 #: are down-weighted (Cauchy weights): a correspondence's few wrong matches must not pull
@@ -102,13 +108,34 @@ def _initial(kin: _Kinematics, label: np.ndarray, y: np.ndarray) -> tuple[np.nda
 def _skin(
     kin: _Kinematics, w: sps.csr_matrix, rw: np.ndarray, p: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    coo = w.tocoo()
-    rows, cols, vals = coo.row, coo.col, coo.data
+    """Skinned vertices (n, 3), each non-zero's transformed point (nnz, 3) and the
+    non-zeros' rows, columns and values (in CSR order)."""
+    rows = np.repeat(np.arange(w.shape[0]), np.diff(w.indptr))
+    cols, vals = w.indices, w.data
     x = kin.rest
     u = np.einsum("kab,kb->ka", rw[cols], x[rows] - kin.joints[cols]) + p[cols]
     n = x.shape[0]
     v = np.stack([np.bincount(rows, vals * u[:, a], minlength=n) for a in range(3)], axis=1)
     return v, u, rows, cols, vals
+
+
+#: A pose has 3J + 3 unknowns: its Gauss-Newton iterations run on this many vertices (every
+#: k-th vertex, plus up to 50 of each joint's own so that small bones stay determined); the
+#: residuals returned are over all vertices.
+FIT_SAMPLES = 2500
+
+
+def _sample(w: sps.csr_matrix) -> np.ndarray | None:
+    n = w.shape[0]
+    if n <= FIT_SAMPLES:
+        return None
+    own = dominant_joint(w)
+    order = np.argsort(own, kind="stable")
+    first = np.searchsorted(own[order], np.arange(w.shape[1]))
+    rank = np.arange(n) - first[own[order]]
+    per_joint = order[rank < 50]
+    stride = np.arange(0, n, int(np.ceil(n / FIT_SAMPLES)))
+    return np.union1d(stride, per_joint)
 
 
 def fit_targets(
@@ -120,11 +147,38 @@ def fit_targets(
     iterations: int = FIT_ITERATIONS,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Local rotations (J, 3, 3), root translation (3,) and per-vertex residual vectors (n, 3)
+    of the skinned rest mesh best matching ``y`` (robust, Levenberg-Marquardt damped; on
+    :data:`FIT_SAMPLES` vertices)."""
+    w = sps.csr_matrix(w)
+    w.sum_duplicates()
+    w.sort_indices()
+    sample = _sample(w)
+    if sample is None:
+        return _fit_targets(kin, w, y, init=init, iterations=iterations)
+    sub = _Kinematics(kin.rest[sample], kin.joints, kin.parents, kin.subtree)
+    rot, trans, _ = _fit_targets(sub, w[sample], y[sample], init=init, iterations=iterations)
+    rw, p = _fk(kin, rot, trans)
+    v = _skin(kin, w, rw, p)[0]
+    return rot, trans, v - y
+
+
+def _fit_targets(
+    kin: _Kinematics,
+    w: sps.csr_matrix,
+    y: np.ndarray,
+    *,
+    init: tuple[np.ndarray, np.ndarray] | None = None,
+    iterations: int = FIT_ITERATIONS,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Local rotations (J, 3, 3), root translation (3,) and per-vertex residual vectors (n, 3)
     of the skinned rest mesh best matching ``y`` (robust, Levenberg-Marquardt damped)."""
     nj = kin.joints.shape[0]
     n = kin.rest.shape[0]
+    w = sps.csr_matrix(w)
+    w.sum_duplicates()
+    w.sort_indices()
     if init is None:
-        label = np.asarray(w.argmax(axis=1)).ravel()
+        label = dominant_joint(w)
         rot, trans = _initial(kin, label, y)
     else:
         rot, trans = init[0].copy(), init[1].copy()
@@ -138,20 +192,28 @@ def fit_targets(
     ws = ws.toarray()
     for _ in range(iterations):
         # a[i, k] = sum_{j in subtree(k)} w_ij (u_ij - p_k)
-        wu = [sps.csr_matrix((vals * u[:, d], (rows, cols)), shape=(n, nj)) for d in range(3)]
+        wu = [sps.csr_matrix((vals * u[:, d], cols, w.indptr), shape=(n, nj)) for d in range(3)]
         a = np.stack([(m @ kin.subtree) - ws * p[None, :, d] for d, m in enumerate(wu)], -1)
-        jac = np.zeros((n, 3, nj, 3))
-        ax, ay, az = a[..., 0], a[..., 1], a[..., 2]
-        jac[:, 0, :, 1], jac[:, 0, :, 2] = az, -ay
-        jac[:, 1, :, 0], jac[:, 1, :, 2] = -az, ax
-        jac[:, 2, :, 0], jac[:, 2, :, 1] = ay, -ax
-        jm = np.concatenate(
-            [jac.reshape(n, 3, 3 * nj), np.broadcast_to(np.eye(3), (n, 3, 3))], axis=2
-        ).reshape(3 * n, 3 * nj + 3)
-        sw = np.repeat(np.sqrt(rho), 3)
-        jw = jm * sw[:, None]
-        h = jw.T @ jw
-        g = jw.T @ (res.reshape(-1) * sw)
+        # Normal equations without forming the Jacobian: d v_i / d delta_k = -[a_ik]x and
+        # d v_i / d t = I give H_kl = sum rho ((a_ik . a_il) I - a_il a_ik^T),
+        # H_kt = [sum rho a_ik]x, H_tt = sum rho I, g_k = sum rho a_ik x r_i, g_t = sum rho r_i.
+        af = a.reshape(n, 3 * nj)
+        m = (af * rho[:, None]).T @ af  # (3J, 3J)
+        mb = m.reshape(nj, 3, nj, 3).transpose(0, 2, 1, 3)  # (J, J, 3, 3): M_kl
+        tr = np.trace(mb, axis1=2, axis2=3)
+        hb = tr[:, :, None, None] * np.eye(3) - np.swapaxes(mb, 2, 3)
+        h = np.zeros((3 * nj + 3, 3 * nj + 3))
+        h[: 3 * nj, : 3 * nj] = hb.transpose(0, 2, 1, 3).reshape(3 * nj, 3 * nj)
+        sk = _quat.skew(np.einsum("i,ika->ka", rho, a))  # (J, 3, 3)
+        h[: 3 * nj, 3 * nj :] = sk.reshape(3 * nj, 3)
+        h[3 * nj :, : 3 * nj] = h[: 3 * nj, 3 * nj :].T
+        h[3 * nj :, 3 * nj :] = rho.sum() * np.eye(3)
+        rr = res * rho[:, None]
+        c = (af.T @ rr).reshape(nj, 3, 3)  # sum_i a_ik r_i^T
+        cross = np.stack(
+            [c[:, 1, 2] - c[:, 2, 1], c[:, 2, 0] - c[:, 0, 2], c[:, 0, 1] - c[:, 1, 0]], 1
+        )
+        g = np.concatenate([cross.reshape(-1), rr.sum(axis=0)])
         scale = np.maximum(np.diag(h), 1e-12 * (np.trace(h) + 1e-300))
         improved = False
         for _try in range(6):
@@ -179,7 +241,7 @@ def fit_targets(
             break
         rho = _cauchy(res)
         e_new = float(np.sum(rho * np.sum(res**2, axis=1)))
-        if abs(energy - e_new) <= 1e-10 * max(energy, 1e-300):
+        if abs(energy - e_new) <= FIT_TOL * max(energy, 1e-300):
             energy = e_new
             break
         energy = e_new
@@ -204,9 +266,10 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     fn = np.cross(
         vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]]
     )
-    n = np.zeros_like(vertices)
-    for c in range(3):
-        np.add.at(n, faces[:, c], fn)
+    idx = faces.reshape(-1)
+    rep = np.repeat(fn, 3, axis=0)
+    nv = vertices.shape[0]
+    n = np.stack([np.bincount(idx, rep[:, a], minlength=nv) for a in range(3)], axis=1)
     return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
 
 
@@ -246,7 +309,7 @@ def fit_surface(
     *,
     init: tuple[np.ndarray, np.ndarray] | None = None,
     iterations: int = FIT_ITERATIONS,
-    rounds: int = SNAP_ROUNDS,
+    rounds: int | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """:func:`fit_targets`, then ``rounds`` of snapping to ``surface`` and refitting. Returns
     rotations, translation, residuals and the final targets."""
@@ -254,10 +317,12 @@ def fit_surface(
     if surface is None:
         return rot, trans, res, y
     target = y
-    for _ in range(rounds):
+    for _ in range(SNAP_ROUNDS if rounds is None else rounds):
         pred = target + res
         target = snap(pred, vertex_normals(pred, faces), surface, y)
-        rot, trans, res = fit_targets(kin, w, target, init=(rot, trans), iterations=iterations)
+        rot, trans, res = fit_targets(
+            kin, w, target, init=(rot, trans), iterations=min(iterations, REFIT_ITERATIONS)
+        )
     return rot, trans, res, target
 
 

@@ -255,6 +255,19 @@ def _forward(rot: np.ndarray, translation: np.ndarray, rig: Rig) -> tuple[np.nda
     return rw, p
 
 
+def dominant_joint(w: sps.csr_matrix) -> np.ndarray:
+    """(n,) int64: the largest-weight joint of every row (0 for an empty row); vectorized
+    (scipy's sparse argmax loops over the rows in Python)."""
+    w = sps.csr_matrix(w)
+    counts = np.diff(w.indptr)
+    rows = np.repeat(np.arange(w.shape[0]), counts)
+    order = np.lexsort((-w.data, rows))
+    out = np.zeros(w.shape[0], dtype=np.int64)
+    has = counts > 0
+    out[has] = w.indices[order[w.indptr[:-1][has]]]
+    return out
+
+
 def lbs(x: np.ndarray, w: sps.csr_matrix, r: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Linear blend skinning: ``sum_j w_ij (r_j x_i + t_j)``, (n, 3) float64."""
     coo = w.tocoo()
