@@ -183,7 +183,7 @@ def _fit_targets(
     else:
         rot, trans = init[0].copy(), init[1].copy()
     rw, p = _fk(kin, rot, trans)
-    v, u, rows, cols, vals = _skin(kin, w, rw, p)
+    v, u, _rows, cols, vals = _skin(kin, w, rw, p)
     res = v - y
     rho = _cauchy(res)
     energy = float(np.sum(rho * np.sum(res**2, axis=1)))

@@ -1,0 +1,111 @@
+"""The rig learnt from Sumner's unregistered horse and cat poses (issue 12); run with -s to see
+the figures.
+
+Ground truth the rig never sees: the poses share vertex ids, so the deformed rest mesh can be
+compared with every pose's true vertex positions (divided by the pose's relative size, as the
+analysis does). Errors are fractions of the rest mesh's bounding-box diagonal, over the poses
+other than the reference (the reference is the rest pose: zero error).
+"""
+
+from __future__ import annotations
+
+import warnings
+from functools import cache
+
+import numpy as np
+import pytest
+
+from spectralpose import MeshQualityWarning, load_mesh
+from spectralpose.analysis import PoseAnalysis, analyze_poses
+from spectralpose.rig import Rig, build_rig
+from tests.conftest import require_data
+
+pytestmark = pytest.mark.realdata
+
+# Measured with this file (mean / p95 of the diagonal): weights="poses" horse 0.0117 / 0.0310,
+# cat 0.0148 / 0.0358; weights="heat" horse 0.0118 / 0.0315, cat 0.0147 / 0.0348; the
+# correspondence's own matched positions: p95 horse 0.028, cat 0.031. Bounds: measured + 15%.
+# The issue's targets (mean <= 1.0%, p95 <= 3%) are NOT met yet.
+BOUNDS = {"horse": (0.0135, 0.0357), "cat": (0.0171, 0.0412)}
+HEAT_BOUNDS = {"horse": (0.0136, 0.0363), "cat": (0.0170, 0.0401)}
+
+
+@cache
+def poses(name: str) -> list:
+    root = require_data(f"sumner_deftransfer/{name}-poses/{name}-reference.obj")
+    folder = root / "sumner_deftransfer" / f"{name}-poses"
+    files = sorted(folder.glob("*.obj"))
+    files = [f for f in files if "reference" in f.name] + [
+        f for f in files if "reference" not in f.name
+    ]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", MeshQualityWarning)
+        return [load_mesh(f) for f in files]
+
+
+@cache
+def analysis(name: str) -> PoseAnalysis:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return analyze_poses(poses(name), jobs=2)
+
+
+def errors(rig: Rig, a: PoseAnalysis) -> np.ndarray:
+    out = []
+    for p in range(1, len(a.meshes)):
+        truth = a.meshes[p].vertices / np.sqrt(a.meshes[p].area / a.reference.area)
+        out.append(np.linalg.norm(rig.deform(rig.fit_pose(p)) - truth, axis=1) / rig.diagonal)
+    return np.concatenate(out)
+
+
+@pytest.mark.parametrize("name", ["horse", "cat"])
+def test_rig_reproduces_the_unregistered_poses(name):
+    a = analysis(name)
+    rig = build_rig(a)
+    w = rig.weights
+    assert np.diff(w.indptr).max() <= 4 and w.data.min() >= 0
+    np.testing.assert_allclose(np.asarray(w.sum(axis=1)).ravel(), 1, atol=1e-6)
+    e = errors(rig, a)
+    mean, p95 = e.mean(), np.percentile(e, 95)
+    print(f"\n{name} poses: {rig.n_joints} joints, mean {mean:.4f} p95 {p95:.4f} of the diagonal")
+    assert mean <= BOUNDS[name][0] and p95 <= BOUNDS[name][1], (mean, p95)
+    matched = np.concatenate(
+        [
+            np.linalg.norm(
+                a.matched_positions()[p]
+                - a.meshes[p].vertices / np.sqrt(a.meshes[p].area / a.reference.area),
+                axis=1,
+            )
+            for p in range(1, len(a.meshes))
+        ]
+    )
+    m = matched / rig.diagonal
+    print(f"{name} correspondence alone: mean {m.mean():.4f} p95 {np.percentile(m, 95):.4f}")
+
+
+@pytest.mark.parametrize("name", ["horse", "cat"])
+def test_heat_rig_figures(name):
+    a = analysis(name)
+    rig = build_rig(a, weights="heat")
+    e = errors(rig, a)
+    mean, p95 = e.mean(), np.percentile(e, 95)
+    print(f"\n{name} heat: mean {mean:.4f} p95 {p95:.4f} of the diagonal")
+    assert mean <= HEAT_BOUNDS[name][0] and p95 <= HEAT_BOUNDS[name][1], (mean, p95)
+
+
+def test_leave_one_pose_out_horse():
+    """Rig from the other poses, the held-out one given as a new unregistered mesh (matched
+    by the rig's own correspondence): three held-out poses, the first, middle and last."""
+    meshes = poses("horse")
+    out = []
+    for p in (1, 5, 10):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            a = analyze_poses([m for i, m in enumerate(meshes) if i != p], jobs=2)
+        rig = build_rig(a)
+        pose = rig.fit_pose(meshes[p])
+        truth = meshes[p].vertices / np.sqrt(meshes[p].area / a.reference.area)
+        out.append(np.linalg.norm(rig.deform(pose) - truth, axis=1) / rig.diagonal)
+    e = np.concatenate(out)
+    print(f"\nhorse leave-one-out (poses 1, 5, 10): mean {e.mean():.4f}")
+    assert e.mean() <= 0.015, e.mean()  # the issue's target; measured 0.0115
