@@ -382,6 +382,3 @@ def build_rig_from_mesh(
         mesh.vertices, mesh.faces, hier["heads"], hier["tails"], label, max_influences=k_max
     )
     return _make(mesh, hier, w, "heat", {}, None)
-
-
-_ = _quat  # re-exported helpers live in _quat

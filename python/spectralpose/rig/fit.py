@@ -3,6 +3,7 @@ skinned mesh), and getting those targets from an analysis pose or a new, unregis
 
 from __future__ import annotations
 
+import itertools
 import warnings
 from dataclasses import dataclass
 from typing import Any
@@ -411,6 +412,34 @@ def _match_mesh(rig: Rig, mesh: Mesh) -> np.ndarray:
             pose,
             schedules,
         )
+    # as the analysis does: a map far more distorted than the analysis' (or any map of a
+    # rotationally symmetric reference) gets the wider search (rotations of near-degenerate
+    # eigenfunction pairs); the least distorted map wins
+    ref_index = params.reference
+    others = [d for i, d in enumerate(analysis.map_distortion) if i != ref_index]
+    med = float(np.median(others)) if others else np.inf
+    ref_head = an._for_matching(ref_spec, schedules)
+    pose_head = an._for_matching(spec, schedules)
+    if corr.distortion > an.RETRY_DISTORTION * med or an._has_degenerate_pair(
+        ref_head, an.RETRY_D_INIT
+    ):
+        pairs = tuple(an._near_degenerate_pairs(ref_head, pose_head, an.RETRY_D_INIT))
+        grids = itertools.product(an.RETRY_ANGLES, repeat=len(pairs)) if pairs else [()]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            for angles in grids:
+                c = an._match(
+                    ref_head,
+                    pose_head,
+                    ref_mesh,
+                    pose,
+                    schedules,
+                    an.RETRY_D_INIT,
+                    pairs,
+                    tuple(angles),
+                )
+                if c.distortion < corr.distortion:
+                    corr = c
     match = corr.match
     if map_orientation(ref_mesh, pose, match) < an.MIRRORED_BELOW:
         with threadpool_limits(1):
