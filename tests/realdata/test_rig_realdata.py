@@ -24,7 +24,8 @@ pytestmark = pytest.mark.realdata
 
 # Measured with this file (mean / p95 of the diagonal): weights="poses" horse 0.0117 / 0.0310,
 # cat 0.0148 / 0.0358; weights="heat" horse 0.0118 / 0.0315, cat 0.0147 / 0.0348; the
-# correspondence's own matched positions: p95 horse 0.028, cat 0.031. Bounds: measured + 15%.
+# correspondence's own matched positions: horse 0.0122 / 0.0332, cat 0.0136 / 0.0312 (the
+# cat's rig is worse than its input). Bounds: measured + 15%.
 # The targets (mean <= 1.0%, p95 <= 3%) are NOT met yet.
 BOUNDS = {"horse": (0.0135, 0.0357), "cat": (0.0171, 0.0412)}
 HEAT_BOUNDS = {"horse": (0.0136, 0.0363), "cat": (0.0170, 0.0401)}
