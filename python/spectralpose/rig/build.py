@@ -37,8 +37,8 @@ def _hierarchy(skel: object, joints: object) -> dict:
     turning about the bone's head. The root is the bone leaving the skeleton's root joint
     that carries most vertices (the trunk); the other bones leaving the root joint hang
     from it."""
-    from ..joints import Joints
     from ..skeleton import Skeleton
+    from ..skeleton.joints import Joints
 
     if not isinstance(skel, Skeleton):
         raise TypeError(f"skeleton: expected a Skeleton (got {type(skel).__name__})")
@@ -158,7 +158,7 @@ def build_rig(
         poses (:func:`~spectralpose.joints.detect_joints`), the parts only place the root
         (the procedural quadruped's three poses give one part and a correct rig).
     """
-    from ..analysis import PoseAnalysis
+    from ..pose.analysis import PoseAnalysis
 
     if not isinstance(analysis, PoseAnalysis):
         raise RigError(
@@ -177,7 +177,7 @@ def build_rig(
         spec = spectra[analysis.parameters.reference] if spectra is not None else None
         skeleton = extract_skeleton(ref, spectrum=spec)
     if joints is None:
-        from ..joints import detect_joints
+        from ..skeleton.joints import detect_joints
 
         joints = detect_joints(skeleton, analysis)  # type: ignore[arg-type]
     t_skel = time.perf_counter() - t0
@@ -368,7 +368,7 @@ def build_rig_from_mesh(
 
         skeleton = extract_skeleton(mesh)
     if joints is None:
-        from ..joints import detect_joints
+        from ..skeleton.joints import detect_joints
 
         joints = detect_joints(skeleton)  # type: ignore[arg-type]
     hier = _hierarchy(skeleton, joints)

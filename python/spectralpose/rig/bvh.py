@@ -9,9 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
+from .._files import write_bytes_atomic
 from ..errors import RigError
 from . import _quat
-from ._files import write_atomic
 from .animation import Animation
 from .model import Rig
 
@@ -91,4 +91,4 @@ def save_bvh(path: str | Path, rig: Rig, animation: Animation | None = None) -> 
     for f in range(rotations.shape[0]):
         vals = [c[root] + translations[f]] + [angles[f, j] for j in order]
         lines.append(" ".join(_fmt(v) for v in vals))
-    return write_atomic(path, ("\n".join(lines) + "\n").encode())
+    return write_bytes_atomic(path, ("\n".join(lines) + "\n").encode())

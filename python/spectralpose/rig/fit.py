@@ -373,10 +373,10 @@ def _surface_of(rig: Rig, target: object) -> Surface | None:
 
 
 def _match_mesh(rig: Rig, mesh: Mesh) -> np.ndarray:
-    from .. import analysis as an
-    from ..correspondence import intrinsic_symmetry, map_orientation
-    from ..dna import shape_dna, shape_dna_distance
-    from ..spectrum import LaplaceOperator
+    from ..pose import analysis as an
+    from ..pose.correspondence import intrinsic_symmetry, map_orientation
+    from ..spectral.dna import shape_dna, shape_dna_distance
+    from ..spectral.spectrum import LaplaceOperator
 
     analysis = rig.analysis
     if analysis is None:
@@ -450,7 +450,7 @@ def _match_mesh(rig: Rig, mesh: Mesh) -> np.ndarray:
 
 
 def _reference_spectrum(rig: Rig, k: int) -> Any:
-    from ..spectrum import LaplaceOperator
+    from ..spectral.spectrum import LaplaceOperator
 
     cache = rig.info.setdefault("_cache", {})
     spectra = getattr(rig.analysis, "spectra", None)
@@ -458,7 +458,7 @@ def _reference_spectrum(rig: Rig, k: int) -> Any:
     if spectra is not None and spectra[ref].k >= k:
         return spectra[ref]
     if "spectrum" not in cache:
-        from .. import analysis as an
+        from ..pose import analysis as an
 
         cache["spectrum"] = LaplaceOperator(rig.analysis.reference).spectrum(  # type: ignore[union-attr]
             k, tol=an.SPECTRUM_TOL

@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .._files import write_bytes_atomic
 from ..errors import RigError
-from ._files import write_atomic
 from .animation import Animation
 from .model import Rig
 
@@ -197,7 +197,7 @@ def save_gltf(path: str | Path, rig: Rig, *, animation: Animation | None = None)
             blob,
         ]
     )
-    return write_atomic(path, data)
+    return write_bytes_atomic(path, data)
 
 
 def read_glb(path: str | Path) -> tuple[dict, list[np.ndarray]]:

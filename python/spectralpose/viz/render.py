@@ -38,14 +38,14 @@ from typing import TYPE_CHECKING, Literal, cast
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .io import save_mesh
-from .mesh import Mesh
+from ..mesh.gate import Mesh
+from ..mesh.io import save_mesh
 
 if TYPE_CHECKING:
     from matplotlib.colors import Colormap
     from matplotlib.figure import Figure
 
-    from .analysis import PoseAnalysis
+    from ..pose.analysis import PoseAnalysis
 
 __all__ = [
     "VIEWS",
@@ -354,7 +354,7 @@ def save_colored_ply(path: str | Path, mesh: Mesh, values_or_colors: np.ndarray)
     if p.suffix.lower() != ".ply":
         raise ValueError(
             f"path: a coloured mesh is written as PLY (got suffix {p.suffix!r} in {str(p)!r}); "
-            "name the file *.ply, or use spectralpose.io.save_mesh for OBJ/OFF"
+            "name the file *.ply, or use spectralpose.save_mesh for OBJ/OFF"
         )
     arr = np.asarray(values_or_colors)
     colors = (
@@ -755,7 +755,8 @@ def render_analysis(
     up: UpAxis = "z",
     size: int = 320,
 ) -> list[Path]:
-    """Write the pictures and coloured meshes of a :class:`~spectralpose.analysis.PoseAnalysis`.
+    """Write the pictures and coloured meshes of a
+    :class:`~spectralpose.pose.analysis.PoseAnalysis`.
 
     On the reference pose (paper Figs. 4 and 8): ``curvature.png`` (three rows: minimum,
     maximum and range of the mean curvature over the poses, each equalized),
@@ -777,12 +778,12 @@ def render_analysis(
     list of Path
         The three PNGs, then the PLYs pose by pose (range, parts).
     """
-    from .analysis import PoseAnalysis
+    from ..pose.analysis import PoseAnalysis
 
     if not isinstance(analysis, PoseAnalysis):
         raise TypeError(
             f"analysis: expected a PoseAnalysis (got {type(analysis).__name__}); run "
-            "spectralpose.analysis.analyze_poses or PoseAnalysis.load first"
+            "spectralpose.analyze_poses or PoseAnalysis.load first"
         )
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)

@@ -33,8 +33,9 @@ import networkx as nx
 import numpy as np
 import scipy.sparse as sp
 
-from .skeleton.extract import Skeleton, SkeletonError
-from .skeleton.isocontour import _readonly
+from .._arrays import readonly
+from .._files import savez_atomic
+from .extract import Skeleton, SkeletonError
 
 __all__ = [
     "DEFAULT_BEND_WINDOW",
@@ -178,7 +179,7 @@ class Joints:
 
     def to_obj(self, path: str | Path) -> Path:
         """Joints as OBJ vertices and bones as ``l`` polyline elements."""
-        from .io import save_polyline
+        from ..mesh.io import save_polyline
 
         return save_polyline(path, self.positions, self.bones, comment="spectralpose joints")
 
@@ -186,7 +187,7 @@ class Joints:
         path = Path(path)
         if path.suffix != ".npz":
             path = path.with_suffix(".npz")
-        np.savez(
+        savez_atomic(
             path,
             positions=self.positions,
             parent=self.parent,
@@ -201,10 +202,10 @@ class Joints:
     def load(cls, path: str | Path) -> Joints:
         with np.load(Path(path), allow_pickle=False) as d:
             return cls(
-                _readonly(d["positions"]),
-                _readonly(d["parent"]),
-                _readonly(d["kind"]),
-                _readonly(d["node"]),
+                readonly(d["positions"]),
+                readonly(d["parent"]),
+                readonly(d["kind"]),
+                readonly(d["node"]),
                 str(d["method"]),
                 str(d["signal"]) if "signal" in d.files else "",
             )
@@ -256,8 +257,8 @@ def skeleton_bending(
         Skeleton of the reference pose.
     positions : sequence of (n, 3) array_like
         The skeleton mesh's vertices in the reference pose first, then where they lie in each
-        other pose (:meth:`~spectralpose.analysis.PoseAnalysis.matched_positions`, the reference
-        pose first).
+        other pose (:meth:`~spectralpose.pose.analysis.PoseAnalysis.matched_positions`, the
+        reference pose first).
     window : float
         The chords at a node run to the nodes this far (a fraction of the skeleton's
         bounding-box diagonal) along the skeleton on either side, or to the nearer branch point
@@ -474,10 +475,10 @@ def detect_joints(
                 parent[index[j]] = index[p]
                 break
     return Joints(
-        positions=_readonly(skel.nodes[order].copy()),
-        parent=_readonly(parent),
-        kind=_readonly(np.array([kinds[j] for j in order], dtype="U16")),
-        node=_readonly(np.array(order, dtype=np.int64)),
+        positions=readonly(skel.nodes[order].copy()),
+        parent=readonly(parent),
+        kind=readonly(np.array([kinds[j] for j in order], dtype="U16")),
+        node=readonly(np.array(order, dtype=np.int64)),
         method=method,
         signal=signal or "",
     )

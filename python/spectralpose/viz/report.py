@@ -8,7 +8,7 @@ Pictures (paper figures in brackets), all PNG, in ``figures/``:
   correspondence (``Σ m φ_ref · φ_pose∘match > 0``); a single file shows its canonical sign.
   Colours are linear and symmetric about 0 (``±max|φ|``), blue negative, red positive.
 * ``curvature.png`` [Fig. 4], ``rigidity_residual.png``, ``parts.png`` [Fig. 8]: from
-  :func:`spectralpose.render.render_analysis` on the reference pose; ``parts_poses.png``: the
+  :func:`spectralpose.viz.render.render_analysis` on the reference pose; ``parts_poses.png``: the
   parts carried to every pose.
 * ``skeleton.png`` [Figs. 7 and 9]: the skeleton (red; ends blue, branch points black) and the
   joints (green) inside the translucent reference mesh, two views.
@@ -19,16 +19,16 @@ so a result folder can be opened from disk, copied or zipped as it is.
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import html
 import os
-import secrets
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from .._files import save_atomic, write_text_atomic
 
 __all__ = ["write_batch_report", "write_figures", "write_item_report"]
 
@@ -48,10 +48,6 @@ CROP_MARGIN_PX = 12
 
 def _e(text: object) -> str:
     return html.escape(str(text), quote=True)
-
-
-def _tmp_png(folder: Path, stem: str) -> Path:
-    return folder / f".{stem}.{secrets.token_hex(4)}.tmp.png"
 
 
 def _replace(src: Path, dst: Path) -> Path:
@@ -128,9 +124,7 @@ def _compose(
             fontsize=12,
         )
         x += col_w[c]
-    tmp = _tmp_png(path.parent, path.stem)
-    fig.savefig(tmp, dpi=100, facecolor="white")
-    return _replace(tmp, path)
+    return save_atomic(lambda tmp: fig.savefig(tmp, dpi=100, facecolor="white"), path)
 
 
 def _crop(image: np.ndarray) -> np.ndarray:
@@ -190,7 +184,7 @@ def write_figures(
 
     Returns the figures (key → path relative to ``out``) and the PLY paths.
     """
-    from .mesh import Mesh
+    from ..mesh.gate import Mesh
     from .render import render_analysis, render_parts, render_scalar
 
     fig_dir = out / "figures"
@@ -241,7 +235,7 @@ def write_figures(
             for j in idx:
                 figures[f"panel_{names[p]}_phi{j}"] = f"figures/panels/{names[p]}_phi{j}.png"
 
-    # Figs. 4 and 8, and the coloured PLYs, through spectralpose.render
+    # Figs. 4 and 8, and the coloured PLYs, through spectralpose.viz.render
     if analysis is not None:
         mesh_dir = out / "meshes"
         mesh_dir.mkdir(exist_ok=True)
@@ -277,7 +271,7 @@ def write_figures(
 
     # Figs. 7 and 9: skeleton and joints
     if skeleton is not None:
-        from .skeleton import draw_skeleton
+        from .draw import draw_skeleton
 
         ref_mesh = meshes[reference]
         vert = resolve_up(ref_mesh, up)
@@ -288,11 +282,10 @@ def write_figures(
             if joints is None
             else dataclasses.replace(joints, positions=_rolled(joints.positions, vert))
         )
-        views = []
-        for azimuth in (-60.0, 30.0):
-            tmp = _tmp_png(panel_dir, "skeleton")
-            try:
-                draw_skeleton(
+
+        def view(azimuth: float) -> Path:
+            def draw(tmp: Path) -> Path:
+                return draw_skeleton(
                     mesh_up,
                     skel_up,
                     tmp,
@@ -301,10 +294,10 @@ def write_figures(
                     azimuth=azimuth,
                     size=9.0,
                 )
-                views.append(_replace(tmp, panel_dir / f"skeleton_az{int(azimuth)}.png"))
-            finally:
-                with contextlib.suppress(FileNotFoundError):
-                    tmp.unlink()
+
+            return save_atomic(draw, panel_dir / f"skeleton_az{int(azimuth)}.png")
+
+        views: list[Path | None] = [view(azimuth) for azimuth in (-60.0, 30.0)]
         n_j = 0 if joints is None else joints.n_joints
         _compose(
             [views],
@@ -343,8 +336,6 @@ def _fmt(x: object, digits: int = 4) -> str:
 
 
 def _write(path: Path, text: str) -> Path:
-    from .batch import write_text_atomic
-
     return write_text_atomic(path, text)
 
 
