@@ -3,6 +3,7 @@
 from importlib.metadata import PackageNotFoundError, version
 
 from . import _compat
+from . import io as io  # the facade: mesh files and rig exports (spectralpose.io.save_gltf, ...)
 from .errors import (
     ConvergenceError,
     InvalidMeshError,

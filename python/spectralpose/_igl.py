@@ -10,7 +10,7 @@ import igl
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["cotangent_stiffness", "voronoi_mass"]
+__all__ = ["cotangent_stiffness", "point_mesh_squared_distance", "voronoi_mass"]
 
 
 def _prepare(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -34,3 +34,13 @@ def voronoi_mass(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     v, f = _prepare(vertices, faces)
     m = igl.massmatrix(v, f, igl.MASSMATRIX_TYPE_VORONOI)
     return np.asarray(m.diagonal(), dtype=np.float64).copy()
+
+
+def point_mesh_squared_distance(
+    points: np.ndarray, vertices: np.ndarray, faces: np.ndarray
+) -> np.ndarray:
+    """Squared distance of each point to the nearest point of the triangle mesh, (p,) float64."""
+    v, f = _prepare(vertices, faces)
+    p = np.ascontiguousarray(points, dtype=np.float64)
+    d2, _, _ = igl.point_mesh_squared_distance(p, v, f)
+    return np.asarray(d2, dtype=np.float64)

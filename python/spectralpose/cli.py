@@ -1,4 +1,4 @@
-"""Command line: ``spectralpose analyze``, ``batch``, ``dna`` and ``demo``.
+"""Command line: ``spectralpose analyze``, ``batch``, ``rig``, ``dna`` and ``demo``.
 
 Exit codes: 0 success, 1 the analysis (or some input) failed, 2 usage error. Errors are one line
 on stderr (``error: <type>: <message>``); ``--debug`` adds the traceback. Progress bars go to
@@ -211,6 +211,7 @@ def _parameters(args: argparse.Namespace):
             reference=args.reference,
             figures=not args.no_figures,
             up=args.up,
+            rig=not getattr(args, "no_rig", False),
         )
     except ValueError as exc:
         raise _UsageError(str(exc)) from None
@@ -258,7 +259,7 @@ def _print_analysis(doc: dict, out_dir: Path) -> None:
 def _run_analysis(paths: list[str], out_dir: Path, args: argparse.Namespace, params) -> dict:
     from .pipeline import analyze_files, analyze_steps
 
-    steps = analyze_steps(len(paths), figures=params.figures)
+    steps = analyze_steps(len(paths), figures=params.figures, rig=params.rig)
     bar = _progress_bar(len(steps), quiet=args.quiet, unit="step")
     seen: list[str] = []
 
@@ -371,6 +372,43 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         print(f"summary: {out_dir / 'summary.jsonl'}")
         print(f"report: {out_dir / 'index.html'}")
     return 0 if result.ok else 1
+
+
+def _cmd_rig(args: argparse.Namespace) -> int:
+    from .pipeline.rig import rig_files
+
+    paths = [str(p) for p in args.poses]
+    missing = [p for p in paths if not Path(p).is_file()]
+    if missing:
+        raise _UsageError(f"POSE_FILE: no such file: {', '.join(missing)}")
+    n = len(paths)
+    if n < 2:
+        raise _UsageError(f"POSE_FILE: a rig learnt from poses needs at least 2 poses (got {n})")
+    if not -n <= args.reference < n:
+        raise _UsageError(f"--reference: index {args.reference} out of range for {n} poses")
+    params = _parameters(args)
+    out_dir = Path(args.output)
+    doc = rig_files(paths, out_dir, parameters=params, jobs=args.jobs)
+    _print_warnings(doc, args.quiet)
+    if args.json:
+        print(_json({**doc, "out": str(out_dir)}))
+        return 0
+    e = doc["reconstruction"]
+    print(
+        f"rig: {doc['n_joints']} joints, weights {doc['method']!r}, "
+        f"<= {doc['max_influences']} influences; {doc['animation']['n_frames']} frames at "
+        f"{doc['animation']['fps']:g} fps (key pose p at frame p * {doc['animation']['fps']:g})"
+    )
+    print(
+        f"reconstruction error (to each pose's surface, % of the diagonal): mean "
+        f"{100 * e['mean']:.2f}, p95 {100 * e['p95']:.2f}"
+    )
+    for r in e["per_pose"]:
+        print(f"  {r['name']}: mean {100 * r['mean']:.2f}  p95 {100 * r['p95']:.2f}")
+    for key in ("glb", "bvh", "json", "report"):
+        if key in doc["files"]:
+            print(f"{key}: {out_dir / doc['files'][key]}")
+    return 0
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
@@ -504,6 +542,7 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("-o", "--output", required=True, metavar="OUT", help="result folder")
     a.add_argument("--jobs", type=int, default=None, help="worker processes (default: CPUs, ≤4)")
     _add_analysis_options(a)
+    a.add_argument("--no-rig", action="store_true", help="skip the rig (rig.glb, ...) of a model")
     _add_output_options(a)
     a.set_defaults(func=_cmd_analyze)
 
@@ -534,8 +573,24 @@ def build_parser() -> argparse.ArgumentParser:
         help="skip items already complete for the same parameters and inputs",
     )
     _add_analysis_options(b)
+    b.add_argument("--no-rig", action="store_true", help="skip the rig (rig.glb, ...) of a model")
     _add_output_options(b)
     b.set_defaults(func=_cmd_batch)
+
+    r = sub.add_parser(
+        "rig",
+        help="a rig learnt from the poses of one model: glTF, BVH, JSON and a report",
+        description="Pose analysis of the poses, the reference's skeleton and joints, a rig "
+        "(hierarchy, skin weights learnt from the poses) fitted to every pose; writes "
+        "OUT/rig.glb (mesh, skin, the poses as key frames, one per second), OUT/rig.bvh, "
+        "OUT/rig.json and OUT/index.html.",
+    )
+    r.add_argument("poses", nargs="+", metavar="POSE_FILE", help="2+ mesh files (OBJ/OFF/PLY)")
+    r.add_argument("-o", "--output", required=True, metavar="OUT", help="result folder")
+    r.add_argument("--jobs", type=int, default=None, help="worker processes (default: CPUs, ≤4)")
+    _add_analysis_options(r)
+    _add_output_options(r)
+    r.set_defaults(func=_cmd_rig)
 
     m = sub.add_parser("demo", help="the README's main job: the full analysis of the sample")
     m.add_argument("-o", "--output", default="demo-output", help="folder for sample and report")

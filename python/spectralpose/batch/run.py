@@ -129,7 +129,11 @@ def _install(tmp: Path, final: Path) -> None:
 def _status(doc: dict[str, Any]) -> dict[str, Any]:
     """``status`` and ``failed_inputs`` of a record from its result document."""
     failed = doc.get("failed_inputs") or []
-    return {"status": "partial" if failed else "ok", "failed_inputs": failed}
+    rig = (doc.get("summary") or {}).get("rig") or {}
+    out: dict[str, Any] = {"status": "partial" if failed else "ok", "failed_inputs": failed}
+    if rig.get("failure"):  # the rig stage failed: the item keeps its other outputs
+        out.update(status="partial", error={**rig["failure"], "stage": "rig"})
+    return out
 
 
 def run_item(

@@ -38,6 +38,10 @@ class BatchParameters:
     up : {"x", "y", "z", "auto"}
         The meshes' vertical axis, for the pictures; "auto": each mesh's longest bounding-box
         axis (for inconsistently oriented data sets).
+    rig : bool
+        Build a rig from the poses of a model (2+ poses with joints): ``rig.glb``, ``rig.bvh``,
+        ``rig.json`` (:mod:`spectralpose.pipeline.rig`); a rig that cannot be built leaves the
+        item "partial" with the reason.
     """
 
     k: int = 40
@@ -49,6 +53,7 @@ class BatchParameters:
     eigenfunctions: tuple[int, ...] = (3, 5, 10)
     figures: bool = True
     up: Literal["x", "y", "z", "auto"] = "z"
+    rig: bool = True
 
     def __post_init__(self) -> None:
         if self.n_dna < 2:

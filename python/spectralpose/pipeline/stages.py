@@ -165,12 +165,14 @@ class _Steps:
         self._name = None
 
 
-def analyze_steps(n_files: int, *, figures: bool = True) -> list[str]:
+def analyze_steps(n_files: int, *, figures: bool = True, rig: bool = True) -> list[str]:
     """The stage names :func:`analyze_files` reports through ``progress``, in order."""
     steps = ["load"]
     if n_files >= 2:
         steps.append("pose analysis")  # its spectra are reused by the next stage
     steps += ["spectra", "skeleton", "joints"]
+    if rig and n_files >= 2:
+        steps.append("rig")
     if figures:
         steps.append("figures")
     steps.append("report")
@@ -300,6 +302,15 @@ def analyze_files(
         if joints is not None:
             assert skel is not None
             files["joints"], summary["joints"] = save_joints(out, joints, skel)
+        if params.rig and analysis is not None and joints is not None:
+            from .rig import item_rig_stage
+
+            steps("rig")
+            rig_files, summary["rig"] = item_rig_stage(
+                out, analysis, skel, joints, params, inputs.names
+            )
+            if rig_files is not None:
+                files["rig"] = rig_files
 
         if params.figures:
             from ..viz import report
