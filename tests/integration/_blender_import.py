@@ -20,14 +20,12 @@ scene.render.fps = 30
 bpy.ops.import_scene.gltf(filepath=glb)
 armatures = [o for o in scene.objects if o.type == "ARMATURE"]
 skinned = [
-    o
-    for o in scene.objects
-    if o.type == "MESH" and any(m.type == "ARMATURE" for m in o.modifiers)
+    o for o in scene.objects if o.type == "MESH" and any(m.type == "ARMATURE" for m in o.modifiers)
 ]
 assert len(armatures) == 1 and len(skinned) == 1, (armatures, skinned)
 arm, obj = armatures[0], skinned[0]
 actions = list(bpy.data.actions)
-start, end = (actions[0].frame_range if actions else (0.0, 0.0))
+start, end = actions[0].frame_range if actions else (0.0, 0.0)
 # Blender Z-up world -> glTF Y-up: (x, y, z)_blender = (x, -z, y)_gltf
 to_gltf = np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]])
 
@@ -41,7 +39,7 @@ def world(vertices, matrix):
 
 
 rest = world(obj.data.vertices, obj.matrix_world)
-frames = np.arange(int(round(start)), int(round(end)) + 1, step)
+frames = np.arange(round(start), round(end) + 1, step)
 posed = []
 for f in frames:
     scene.frame_set(int(f))
