@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from spectralpose import MeshQualityWarning, load_mesh
-from spectralpose.analysis import PoseAnalysis, analyze_poses
+from spectralpose.pose.analysis import PoseAnalysis, analyze_poses
 from spectralpose.rig import Rig, build_rig
 from tests.conftest import require_data
 
@@ -96,10 +96,11 @@ def test_heat_rig_figures(name):
 
 def test_leave_one_pose_out_horse():
     """Rig from the other poses, the held-out one given as a new unregistered mesh (matched
-    by the rig's own correspondence): three held-out poses, the first, middle and last."""
+    by the rig's own correspondence): two held-out poses, the first and the last (each costs a
+    whole analysis of the other ten: the full leave-one-out is in the README, not in CI)."""
     meshes = poses("horse")
     out = []
-    for p in (1, 5, 10):
+    for p in (1, 10):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             a = analyze_poses([m for i, m in enumerate(meshes) if i != p], jobs=2)
@@ -108,5 +109,5 @@ def test_leave_one_pose_out_horse():
         truth = meshes[p].vertices / np.sqrt(meshes[p].area / a.reference.area)
         out.append(np.linalg.norm(rig.deform(pose) - truth, axis=1) / rig.diagonal)
     e = np.concatenate(out)
-    print(f"\nhorse leave-one-out (poses 1, 5, 10): mean {e.mean():.4f}")
-    assert e.mean() <= 0.015, e.mean()  # the issue's target; measured 0.0115
+    print(f"\nhorse leave-one-out (poses 1, 10): mean {e.mean():.4f}")
+    assert e.mean() <= 0.015, e.mean()  # the issue's target; measured (poses 1, 5, 10) 0.0115
