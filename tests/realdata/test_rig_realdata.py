@@ -110,4 +110,4 @@ def test_leave_one_pose_out_horse():
         out.append(np.linalg.norm(rig.deform(pose) - truth, axis=1) / rig.diagonal)
     e = np.concatenate(out)
     print(f"\nhorse leave-one-out (poses 1, 10): mean {e.mean():.4f}")
-    assert e.mean() <= 0.015, e.mean()  # the target; measured (poses 1, 5, 10) 0.0115
+    assert e.mean() <= 0.015, e.mean()  # the target; measured 0.0117 (poses 1, 10)

@@ -140,3 +140,27 @@ def test_batch_rig_failure_makes_the_item_partial(tmp_path, monkeypatch):
     }
     assert any("rig: not built" in w for w in doc["warnings"])
     assert np.isfinite(doc["summary"]["articulated_fraction"])
+
+
+def test_batch_segmentation_score_uses_the_rig_bones(tmp_path):
+    """With ground truth (the procedural figure's bones as Princeton face labels), the item's
+    Rand index is the rig's bones' one; the rigid parts' score is kept beside it."""
+    from spectralpose.pipeline import analyze_files
+
+    paths, segs = [], []
+    for i, fig in enumerate(figure_poses(3, kind="quadruped", seed=0)):
+        paths.append(str(tmp_path / f"pose{i}.obj"))
+        save_mesh(paths[-1], fig.mesh)
+        seg = tmp_path / f"pose{i}.seg"
+        np.savetxt(seg, fig.bone_of_vertex[fig.mesh.faces[:, 0]], fmt="%d")
+        segs.append([str(seg)])
+    doc = analyze_files(paths, tmp_path / "out", parameters=FAST, segmentations=segs)
+    s = doc["summary"]
+    bones, parts = s["segmentation"], s["segmentation_parts"]
+    assert "rig's bones" in bones["metric"] and "rigid parts" in parts["metric"]
+    assert bones == s["rig"]["segmentation"] and bones["n_poses"] == 3
+    print(
+        f"\nRand index: bones {bones['rand_index_mean']:.3f}, parts {parts['rand_index_mean']:.3f}"
+    )
+    # measured: bones 0.810, parts 0.504
+    assert bones["rand_index_mean"] >= 0.75 and bones["rand_index_mean"] > parts["rand_index_mean"]

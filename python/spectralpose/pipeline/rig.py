@@ -25,6 +25,7 @@ from ..errors import SpectralPoseError
 __all__ = [
     "FPS",
     "KEY_SECONDS",
+    "bone_segmentation",
     "item_rig_stage",
     "rig_failure",
     "rig_files",
@@ -62,12 +63,15 @@ def rig_stage(
     names: Sequence[str],
     figures: bool = True,
     up: str = "z",
+    segmentations: Sequence[Sequence[str]] = (),
 ) -> tuple[dict[str, Any], dict[str, Any]]:
     """Build the rig of ``analysis`` on ``skeleton``/``joints``, fit every input pose, write
     ``rig.glb`` (rest mesh, skin, the poses as an animation), ``rig.bvh`` and ``rig.json``
     (and with ``figures`` the rig pictures and ``rig.html``). Returns the files (relative to
     ``out``) and the summary (``n_joints``, ``method``, ``reconstruction``: error mean, p95
-    and per pose, ...).
+    and per pose, ...; with ground-truth ``segmentations`` (Princeton ``.seg`` files per pose)
+    ``segmentation``: the Rand index of the bones, each vertex labelled by its largest-weight
+    bone and carried to every pose by the correspondence).
 
     Raises
     ------
@@ -109,6 +113,8 @@ def rig_stage(
         "animation": {"fps": FPS, "n_frames": anim.n_frames, "key_seconds": KEY_SECONDS},
         "seconds": {"build": t_build, "fit": t_fit},
     }
+    if segmentations:
+        summary["segmentation"] = bone_segmentation(rig, analysis, segmentations)
     files: dict[str, Any] = {"glb": "rig.glb", "bvh": "rig.bvh", "json": "rig.json"}
     if figures:
         from ..viz.rig import write_rig_figures, write_rig_page
@@ -136,6 +142,26 @@ def rig_stage(
     write_text_atomic(out / "rig.json", dumps(doc))
     summary["seconds"]["total"] = time.perf_counter() - t0
     return files, summary
+
+
+def bone_segmentation(
+    rig: Any, analysis: Any, segmentations: Sequence[Sequence[str]]
+) -> dict[str, Any] | None:
+    """:func:`~spectralpose.pipeline.scores.segmentation_scores` of the rig's bones (each
+    reference vertex labelled by its largest-weight bone) in place of the rigid parts."""
+    import dataclasses
+
+    from ..rig.model import dominant_joint
+    from .scores import segmentation_scores
+
+    bones = dataclasses.replace(analysis, parts=dominant_joint(rig.weights))
+    scores = segmentation_scores(bones, segmentations)
+    if scores is not None:
+        scores["metric"] = (
+            "Rand index of the rig's bones (largest skin weight) against each Princeton "
+            "segmentation, on faces; 1 = identical"
+        )
+    return scores
 
 
 def rig_failure(exc: BaseException) -> dict[str, Any]:
@@ -208,30 +234,42 @@ def item_rig_stage(
     skeleton: Any,
     joints: Any,
     params: Any,
-    names: Sequence[str],
-) -> tuple[dict[str, Any] | None, dict[str, Any]]:
+    inputs: Any,
+    summary: dict[str, Any],
+) -> dict[str, Any] | None:
     """The batch item's rig: :func:`rig_stage`; ``{"skipped": reason}`` for a model no rig
     applies to (its skeleton has a cycle: a torus); otherwise, when it fails, a warning,
     ``{"failure": {"type", "message"}}`` and no rig file (a half-written one is removed): the
-    item's other outputs are kept and the batch marks it "partial"."""
+    item's other outputs are kept and the batch marks it "partial".
+
+    Sets ``summary["rig"]``; with ground-truth segmentations the item's
+    ``summary["segmentation"]`` becomes the bones' score (:func:`bone_segmentation`: the rig's
+    bones are the segmentation the Princeton benchmark compares) and the rigid parts' score
+    moves to ``summary["segmentation_parts"]``. Returns the rig's files, or None."""
     from ..viz.report import resolve_up
 
     if getattr(skeleton, "n_cycles", 0):
-        return None, {
-            "skipped": f"the skeleton has {skeleton.n_cycles} cycle(s); a rig needs a tree"
-        }
+        n = skeleton.n_cycles
+        summary["rig"] = {"skipped": f"the skeleton has {n} cycle(s); a rig needs a tree"}
+        return None
     try:
-        return rig_stage(
+        files, summary["rig"] = rig_stage(
             out,
             analysis,
             skeleton,
             joints,
-            names=names,
+            names=inputs.names,
             figures=params.figures,
             up=resolve_up(analysis.reference, params.up),
+            segmentations=inputs.segmentations,
         )
     except (SpectralPoseError, ValueError, np.linalg.LinAlgError) as exc:
         for name in ("rig.glb", "rig.bvh", "rig.json", "rig.html"):
             (out / name).unlink(missing_ok=True)
         warnings.warn(f"rig: not built ({type(exc).__name__}: {exc})", stacklevel=1)
-        return None, rig_failure(exc)
+        summary["rig"] = rig_failure(exc)
+        return None
+    if summary["rig"].get("segmentation") is not None:
+        summary["segmentation_parts"] = summary.get("segmentation")
+        summary["segmentation"] = summary["rig"]["segmentation"]
+    return files

@@ -306,9 +306,7 @@ def analyze_files(
             from .rig import item_rig_stage
 
             steps("rig")
-            rig_files, summary["rig"] = item_rig_stage(
-                out, analysis, skel, joints, params, inputs.names
-            )
+            rig_files = item_rig_stage(out, analysis, skel, joints, params, inputs, summary)
             if rig_files is not None:
                 files["rig"] = rig_files
 
