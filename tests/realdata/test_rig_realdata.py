@@ -22,13 +22,15 @@ from tests.conftest import require_data
 
 pytestmark = pytest.mark.realdata
 
-# Measured with this file (mean / p95 of the diagonal): weights="poses" horse 0.0117 / 0.0310,
-# cat 0.0148 / 0.0358; weights="heat" horse 0.0118 / 0.0315, cat 0.0147 / 0.0348; the
-# correspondence's own matched positions: horse 0.0122 / 0.0332, cat 0.0136 / 0.0312 (the
-# cat's rig is worse than its input). Bounds: measured + 15%.
-# The targets (mean <= 1.0%, p95 <= 3%) are NOT met yet.
-BOUNDS = {"horse": (0.0135, 0.0357), "cat": (0.0171, 0.0412)}
-HEAT_BOUNDS = {"horse": (0.0136, 0.0363), "cat": (0.0170, 0.0401)}
+# Measured with this file (mean / p95 of the diagonal), bones split where the poses bend them
+# (build.SPLIT_RATIO 0.8: horse 26 -> 31 joints, cat 20 -> 24): weights="poses" horse
+# 0.0111 / 0.0293, cat 0.0137 / 0.0340; weights="heat" horse 0.0110 / 0.0297, cat 0.0143 /
+# 0.0345 (without the splits: horse 0.0117 / 0.0310, cat 0.0148 / 0.0358); the
+# correspondence's own matched positions: horse 0.0122 / 0.0332, cat 0.0136 / 0.0312.
+# Bounds: measured + 15%. The targets (mean <= 1.0%, p95 <= 3%): horse p95 met, the
+# means and the cat's p95 NOT yet.
+BOUNDS = {"horse": (0.0128, 0.0337), "cat": (0.0158, 0.0391)}
+HEAT_BOUNDS = {"horse": (0.0127, 0.0342), "cat": (0.0164, 0.0397)}
 
 
 @cache
@@ -110,4 +112,4 @@ def test_leave_one_pose_out_horse():
         out.append(np.linalg.norm(rig.deform(pose) - truth, axis=1) / rig.diagonal)
     e = np.concatenate(out)
     print(f"\nhorse leave-one-out (poses 1, 10): mean {e.mean():.4f}")
-    assert e.mean() <= 0.015, e.mean()  # the target; measured 0.0117 (poses 1, 10)
+    assert e.mean() <= 0.015, e.mean()  # the target; measured 0.0111 (poses 1, 10)

@@ -457,3 +457,36 @@ def test_glb_of_a_learnt_rig_is_json_clean(tmp_path, rig):
     np.testing.assert_allclose(
         _gltf_skin(path, 5), rig.deform(anim.pose(5)), atol=1e-5 * rig.diagonal
     )
+
+
+def test_a_bone_the_poses_bend_is_split_in_its_middle():
+    """One bone along a bar whose far half turns about the middle in the poses gets a joint
+    there (taking the far half's vertices); the same bone moved rigidly stays whole."""
+    from spectralpose.rig import _quat
+    from spectralpose.rig.build import _split_bending_bones
+
+    rng = np.random.default_rng(0)
+    x = np.column_stack([rng.uniform(0, 2, 400), rng.normal(0, 0.05, (400, 2))])
+    hier = {
+        "parents": np.array([-1, 0]),
+        "heads": np.array([[-1.0, 0, 0], [0.0, 0, 0]]),
+        "tails": np.array([[0.0, 0, 0], [2.0, 0, 0]]),
+        "names": ("root", "bone01_tip"),
+    }
+    label = np.ones(400, dtype=np.int64)
+    far = x[:, 0] > 1
+    bent, moved = [], []
+    for deg in (0, 30, 60):
+        r = _quat.rotvec_to_matrix(np.array([[0, 0, np.radians(deg)]]))[0]
+        y = x.copy()
+        y[far] = (x[far] - [1.0, 0, 0]) @ r.T + [1.0, 0, 0]
+        bent.append(y + rng.normal(0, 0.01, y.shape))  # a correspondence's jitter
+        moved.append(x @ r.T + [0.1 * deg / 30, 0, 0] + rng.normal(0, 0.01, y.shape))
+    out, new_label = _split_bending_bones(x, np.stack(bent), label, hier)
+    assert len(out["names"]) == 3 and out["parents"].tolist() == [-1, 0, 1]
+    np.testing.assert_allclose(out["heads"][2], [1.0, 0, 0])
+    np.testing.assert_allclose(out["tails"][1], [1.0, 0, 0])
+    assert np.all(new_label[far] == 2) and np.all(new_label[~far] == 1)
+    assert out["segment"].tolist() == [0, 1, 1]  # one skeleton bone, two rig joints
+    same, same_label = _split_bending_bones(x, np.stack(moved), label, hier)
+    assert same is hier and np.array_equal(same_label, label)

@@ -148,13 +148,16 @@ def bone_segmentation(
     rig: Any, analysis: Any, segmentations: Sequence[Sequence[str]]
 ) -> dict[str, Any] | None:
     """:func:`~spectralpose.pipeline.scores.segmentation_scores` of the rig's bones (each
-    reference vertex labelled by its largest-weight bone) in place of the rigid parts."""
+    reference vertex labelled by its largest-weight bone, a bone split in the middle by
+    :func:`~spectralpose.rig.build_rig` counted once: ``rig.info["segment_of_joint"]``) in
+    place of the rigid parts."""
     import dataclasses
 
     from ..rig.model import dominant_joint
     from .scores import segmentation_scores
 
-    bones = dataclasses.replace(analysis, parts=dominant_joint(rig.weights))
+    segment = np.asarray(rig.info.get("segment_of_joint", np.arange(rig.n_joints)))
+    bones = dataclasses.replace(analysis, parts=segment[dominant_joint(rig.weights)])
     scores = segmentation_scores(bones, segmentations)
     if scores is not None:
         scores["metric"] = (

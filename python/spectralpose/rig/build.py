@@ -187,6 +187,9 @@ def build_rig(
     info: dict = {"n_poses": len(analysis.meshes)}
     t1 = time.perf_counter()
     targets = analysis.matched_positions()
+    if SPLIT_RATIO > 0:  # both weight methods: the same skeleton
+        hier, label = _split_bending_bones(ref.vertices, np.stack(targets), label, hier)
+        nj = len(hier["names"])
     if weights == "poses":
         hier["heads"] = _pivots(
             ref.vertices, np.stack(targets), label, hier["heads"], hier["parents"]
@@ -203,7 +206,89 @@ def build_rig(
         ]
         w = _learn_weights(kin, hier["tails"], ref.faces, targets, surfaces, label, nj, k_max, info)
     info["seconds"] = {"skeleton_joints": t_skel, "weights": time.perf_counter() - t1}
+    # the skeleton bone (its first rig joint) of every rig joint: split bones share one
+    info["segment_of_joint"] = hier.get("segment", np.arange(nj)).tolist()
+    info["n_split_bones"] = nj - len(set(info["segment_of_joint"]))
     return _make(ref, hier, w, weights, info, analysis)
+
+
+#: A bone is split at its middle (a new joint there) when two rigid pieces leave less than
+#: this fraction of the squared residual one rigid piece leaves over the poses: the poses bend
+#: it (a spine) where the skeleton showed no joint.
+SPLIT_RATIO = 0.8
+
+
+def _rigid_residual(xs: np.ndarray, ys: np.ndarray) -> float:
+    """Sum over the poses of the squared residual of the best rigid motion xs -> ys[p]."""
+    xm = xs.mean(axis=0)
+    total = 0.0
+    for y in ys:
+        ym = y.mean(axis=0)
+        r = _quat.kabsch(xs - xm, y - ym, np.ones(xs.shape[0]))
+        total += float(np.sum((((xs - xm) @ r.T) - (y - ym)) ** 2))
+    return total
+
+
+def _split_bending_bones(
+    x: np.ndarray, y: np.ndarray, label: np.ndarray, hier: dict
+) -> tuple[dict, np.ndarray]:
+    """:data:`SPLIT_RATIO` test on every bone; split bones get a joint at their middle, which
+    takes the far half's vertices and the children hanging there. Parents stay first;
+    ``segment`` gives each joint's skeleton bone (as the index of its first joint)."""
+    heads, tails = hier["heads"].copy(), hier["tails"].copy()
+    parents, names = list(hier["parents"]), list(hier["names"])
+    label = label.copy()
+    nj = len(names)
+    origin = list(range(nj))  # the skeleton bone each rig joint belongs to
+    for j in range(nj):
+        sel = np.flatnonzero(label == j)
+        axis = tails[j] - heads[j]
+        length2 = float(axis @ axis)
+        if sel.size < 24 or length2 <= 0:
+            continue
+        t = (x[sel] - heads[j]) @ axis / length2
+        far = t > 0.5
+        if far.sum() < 12 or (~far).sum() < 12:
+            continue
+        whole = _rigid_residual(x[sel], y[:, sel])
+        parts = _rigid_residual(x[sel[far]], y[:, sel[far]]) + _rigid_residual(
+            x[sel[~far]], y[:, sel[~far]]
+        )
+        if parts >= SPLIT_RATIO * whole or whole <= 1e-12 * y.shape[0] * sel.size * length2:
+            continue  # (the second: a motion rigid to round-off)
+        new = len(names)
+        mid = heads[j] + 0.5 * axis
+        heads = np.vstack([heads, mid])
+        tails = np.vstack([tails, tails[j]])
+        tails[j] = mid
+        for c in range(nj):
+            if parents[c] == j and (heads[c] - hier["heads"][j]) @ axis / length2 > 0.5:
+                parents[c] = new
+        parents.append(j)
+        origin.append(j)
+        names.append(names[j])
+        names[j] = names[j].replace("_tip", "_joint") + "a"
+        label[sel[far]] = new
+    if len(names) == nj:
+        return hier, label
+    par = np.array(parents)
+    order = [int(np.flatnonzero(par < 0)[0])]
+    i = 0
+    while i < len(order):
+        order.extend(int(c) for c in np.flatnonzero(par == order[i]))
+        i += 1
+    rank = np.empty(len(order), dtype=np.int64)
+    rank[order] = np.arange(len(order))
+    new_parents = np.array([rank[par[k]] if par[k] >= 0 else -1 for k in order], dtype=np.int64)
+    out = dict(hier)
+    out.update(
+        parents=new_parents,
+        heads=heads[order],
+        tails=tails[order],
+        names=tuple(names[k] for k in order),
+        segment=np.array([rank[origin[k]] for k in order], dtype=np.int64),
+    )
+    return out, np.where(label >= 0, rank[np.maximum(label, 0)], label)
 
 
 #: A joint must turn by about this much (degrees) relative to its parent, over the poses, before
