@@ -3,11 +3,13 @@
 from importlib.metadata import PackageNotFoundError, version
 
 from . import _compat
+from . import io as io  # the facade: mesh files and rig exports (spectralpose.io.save_gltf, ...)
 from .errors import (
     ConvergenceError,
     InvalidMeshError,
     MeshFileError,
     MeshQualityWarning,
+    RigError,
     SpectralPoseError,
     SpectralPoseWarning,
     SpectrumWarning,
@@ -23,6 +25,16 @@ from .pose.analysis import (
 )
 from .pose.correspondence import Correspondence, spectral_correspondence
 from .pose.curvature import mean_curvature, smoothed_mean_curvature, spectral_lowpass
+from .rig import (
+    Animation,
+    Pose,
+    Rig,
+    build_rig,
+    build_rig_from_mesh,
+    interpolate,
+    save_bvh,
+    save_gltf,
+)
 from .skeleton import (
     Contours,
     ReebGraph,
@@ -64,6 +76,7 @@ __getattr__ = _compat.deprecated_attributes(__name__, {})
 __all__ = [
     "SUPPORTED_EXTENSIONS",
     "AnalysisParameters",
+    "Animation",
     "Component",
     "Contours",
     "ConvergenceError",
@@ -78,9 +91,12 @@ __all__ = [
     "MeshProblem",
     "MeshQualityWarning",
     "MeshReport",
+    "Pose",
     "PoseAnalysis",
     "ReebGraph",
     "RetrievalScores",
+    "Rig",
+    "RigError",
     "Skeleton",
     "SkeletonError",
     "SpectralPoseError",
@@ -90,9 +106,12 @@ __all__ = [
     "Topology",
     "__version__",
     "analyze_poses",
+    "build_rig",
+    "build_rig_from_mesh",
     "detect_joints",
     "draw_skeleton",
     "extract_skeleton",
+    "interpolate",
     "iso_contours",
     "laplace_spectrum",
     "load_mesh",
@@ -104,7 +123,9 @@ __all__ = [
     "render_parts",
     "render_scalar",
     "retrieval_scores",
+    "save_bvh",
     "save_colored_ply",
+    "save_gltf",
     "save_mesh",
     "shape_dna",
     "shape_dna_distance",

@@ -20,7 +20,6 @@ __all__ = ["MOVED_MODULES", "deprecated_attributes", "install"]
 
 #: Old module path -> new module path (the 0.2 flat layout -> the layered one).
 MOVED_MODULES: dict[str, str] = {
-    "spectralpose.io": "spectralpose.mesh.io",
     "spectralpose.spectrum": "spectralpose.spectral.spectrum",
     "spectralpose.dna": "spectralpose.spectral.dna",
     "spectralpose.embedding": "spectralpose.spectral.embedding",

@@ -47,11 +47,18 @@ def test_old_names_keep_their_classes_and_pickles(monkeypatch):
         assert pickle.loads(blob) == AnalysisParameters(k_smooth=7)
 
 
+def test_io_is_a_facade_not_an_alias():
+    # README 0.2: sp.io.load_mesh(...) keeps working without a warning: spectralpose.io is the
+    # public I/O namespace (mesh files + rig exports) above the mesh and rig layers
+    import spectralpose.io as io
+    from spectralpose.mesh import io as mesh_io
+
+    assert io is not mesh_io and "spectralpose.io" not in _compat.MOVED_MODULES
+    assert io.load_mesh is spectralpose.load_mesh is mesh_io.load_mesh
+    assert io.save_gltf is spectralpose.save_gltf and io.save_bvh is spectralpose.save_bvh
+
+
 def test_old_attribute_paths_warn(monkeypatch):
-    _forget(monkeypatch, "spectralpose.io")
-    with pytest.warns(DeprecationWarning, match="spectralpose.io is deprecated"):
-        io = spectralpose.io  # README 0.2: sp.io.load_mesh(...)
-    assert io.load_mesh is spectralpose.load_mesh
     from spectralpose import skeleton
     from spectralpose.viz.draw import draw_skeleton
 

@@ -42,6 +42,10 @@ class BatchParameters:
         The meshes' vertical axis, for the pictures; "auto": detected per mesh by
         :func:`spectralpose.viz.orientation.detect_ups` (the choice and its rule go to
         ``summary.orientation``).
+    rig : bool
+        Build a rig from the poses of a model (2+ poses with joints): ``rig.glb``, ``rig.bvh``,
+        ``rig.json`` (:mod:`spectralpose.pipeline.rig`); a rig that cannot be built leaves the
+        item "partial" with the reason.
     """
 
     k: int = 40
@@ -53,6 +57,7 @@ class BatchParameters:
     eigenfunctions: tuple[int, ...] = (3, 5, 10)
     figures: bool = True
     up: Literal["auto", "x", "y", "z", "-x", "-y", "-z"] = "auto"
+    rig: bool = True
 
     def __post_init__(self) -> None:
         if self.n_dna < 2:
