@@ -21,25 +21,65 @@ from threadpoolctl import threadpool_limits
 from .correspondence import (
     DEFAULT_SCHEDULES,
     Correspondence,
+    GeodesicLandmarks,
+    geodesic_landmarks,
     intrinsic_symmetry,
+    map_confidence,
     map_orientation,
     spectral_correspondence,
 )
 from .curvature import mean_curvature, smoothed_mean_curvature
 from .dna import shape_dna, shape_dna_distance
-from .errors import MeshQualityWarning, SpectralPoseWarning, check_choice
+from .errors import MeshQualityWarning, SpectralPoseError, SpectralPoseWarning, check_choice
 from .mesh import Mesh
 from .rigidity import otsu_threshold, rigid_fit_residuals, segment_parts
 from .spectrum import LaplaceOperator, Spectrum
 
-__all__ = ["AnalysisParameters", "MapQualityWarning", "PoseAnalysis", "analyze_poses"]
+__all__ = [
+    "AnalysisParameters",
+    "MapQualityError",
+    "MapQualityWarning",
+    "PoseAnalysis",
+    "analyze_poses",
+]
 
 log = logging.getLogger(__name__)
 
 Signal = Literal["curvature_range", "rigidity_residual"]
 Smoothing = Literal["heat", "scalar"]
+OnBadMap = Literal["warn", "drop", "raise"]
 SIGNALS: tuple[Signal, ...] = ("curvature_range", "rigidity_residual")
 SMOOTHINGS: tuple[Smoothing, ...] = ("heat", "scalar")
+ON_BAD_MAP: tuple[OnBadMap, ...] = ("warn", "drop", "raise")
+
+#: A pose whose :func:`~spectralpose.correspondence.map_confidence` stays below this after the
+#: repairs is flagged (``on_bad_map``). Measured over 140 maps of 7 families (Sumner cat and
+#: horse, TOSCA cat, horse, centaur, victoria, the procedural quadruped; the pipeline's maps,
+#: their mirror images, and synthetic broken maps: a weakened pipeline, a rotated
+#: near-degenerate eigenfunction pair, a limb's matches permuted): of the maps with fewer than
+#: 80% of their vertices within 0.05·√area 83% are flagged; of the others 9% (none of the
+#: pipeline's own maps and their mirror images; the false flags are synthetic maps matched on
+#: 80–90%). At 0.85 the recall would be 0.91 but 16% of the good maps flagged, and a good
+#: Sumner cat pose (0.94 matched) would sit at the flag (0.854). The constants of
+#: :func:`~spectralpose.correspondence.map_confidence` and this flag were chosen on that set
+#: among 60 combinations, so expect a little less on new data.
+MAP_CONFIDENCE_FLAG = 0.8
+
+#: Maps below this confidence (doubtful, not only flagged ones: TOSCA cat pose 2, 0.60 matched,
+#: scores 0.845) are repaired through other poses (the pose graph): the map is
+#: composed through up to :data:`REPAIR_ROUTES` trusted poses, those nearest in Shape-DNA to
+#: the pose, and a route replaces the direct map when its confidence is higher by more than
+#: :data:`ROUTE_MARGIN`. Measured over all routes of 3 families (procedural quadruped, TOSCA
+#: cat and centaur): a composed route is usually less accurate than a good direct map (two
+#: maps' errors add up), so routes are only tried for doubtful maps.
+REPAIR_BELOW = 0.85
+REPAIR_ROUTES = 2
+ROUTE_MARGIN = 0.02
+
+#: Two maps of one pose whose confidences differ by less than this are told apart by their
+#: distortion instead: the confidence is an estimate (its error against the true fraction
+#: matched was 0.09 on average), too coarse to rank two good maps.
+CONFIDENCE_MARGIN = 0.05
 
 #: Shape-DNA distance (area form, index-weighted, 10 values) relative to the reference's own
 #: weighted DNA norm above which two "poses" are probably different models. Measured: within
@@ -79,7 +119,11 @@ SPECTRUM_TOL = 1e-8
 
 
 class MapQualityWarning(SpectralPoseWarning):
-    """A pose's correspondence to the reference looks unreliable (its map distortion)."""
+    """A pose's correspondence to the reference looks unreliable (its map confidence)."""
+
+
+class MapQualityError(SpectralPoseError, RuntimeError):
+    """``on_bad_map="raise"``: a pose's correspondence stayed unreliable after the repairs."""
 
 
 class DifferentModelWarning(SpectralPoseWarning):
@@ -99,6 +143,7 @@ class AnalysisParameters:
     min_part_fraction: float = 0.01
     neighbourhood: int = 24
     jobs: int = 1
+    on_bad_map: OnBadMap = "warn"
 
 
 @dataclass(frozen=True, eq=False)
@@ -136,6 +181,13 @@ class PoseAnalysis:
         :func:`~spectralpose.correspondence.map_orientation` of each pose's map (+1 direct,
         −1 mirrored; mirrored maps are composed with the reference's intrinsic symmetry when
         one is found).
+    map_confidence : (N,) float64 ndarray
+        :func:`~spectralpose.correspondence.map_confidence` of each pose's map, 0 (wrong) to 1
+        (an estimate of the fraction of the reference's vertices matched within 0.05·√area;
+        1 for the reference, NaN in files written before 0.3). Poses below
+        :data:`MAP_CONFIDENCE_FLAG` (0.8) are flagged (see ``on_bad_map``).
+    excluded : (N,) bool ndarray
+        Poses left out of the per-vertex statistics (``on_bad_map="drop"``).
     timings : dict of str to float
         Seconds per stage.
     spectra : list of Spectrum or None
@@ -156,9 +208,18 @@ class PoseAnalysis:
     shape_dna_distance: np.ndarray
     orientation: np.ndarray
     map_distortion: np.ndarray
+    map_confidence: np.ndarray | None = None
+    excluded: np.ndarray | None = None
     parameters: AnalysisParameters = field(default_factory=AnalysisParameters)
     timings: dict = field(default_factory=dict)
     spectra: list[Spectrum] | None = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        n = len(self.meshes)
+        if self.map_confidence is None:
+            object.__setattr__(self, "map_confidence", np.full(n, np.nan))
+        if self.excluded is None:
+            object.__setattr__(self, "excluded", np.zeros(n, dtype=bool))
 
     @property
     def reference(self) -> Mesh:
@@ -230,8 +291,11 @@ class PoseAnalysis:
             "shape_dna_distance",
             "orientation",
             "map_distortion",
+            "map_confidence",
+            "excluded",
         ):
-            arrays[name] = getattr(self, name)
+            if getattr(self, name) is not None:
+                arrays[name] = getattr(self, name)
         meta = {
             "n_poses": len(self.meshes),
             "names": [m.name for m in self.meshes],
@@ -273,6 +337,10 @@ class PoseAnalysis:
                 map_distortion=d["map_distortion"]
                 if "map_distortion" in d
                 else np.full(n, np.nan),  # written before 0.2
+                map_confidence=d["map_confidence"]
+                if "map_confidence" in d
+                else np.full(n, np.nan),  # written before 0.3
+                excluded=d["excluded"] if "excluded" in d else np.zeros(n, dtype=bool),
                 parameters=AnalysisParameters(
                     **{
                         **meta["parameters"],
@@ -314,10 +382,12 @@ def _match(
     d_init: int = 4,
     pairs: tuple[int, ...] = (),
     angles: tuple[float, ...] = (),
+    landmarks: GeodesicLandmarks | None = None,
 ) -> Correspondence:
-    """One pose's map; a retry rotates the pose's near-degenerate ``pairs`` by ``angles``."""
+    """One pose's map; a retry rotates the pose's near-degenerate ``pairs`` by ``angles``.
+    With ``landmarks`` (the reference's) the map's confidence is computed too."""
     with threadpool_limits(1):
-        return spectral_correspondence(
+        c = spectral_correspondence(
             reference,
             _rotated(pose, pairs, angles) if pairs else pose,
             reference_mesh=ref_mesh,
@@ -325,6 +395,45 @@ def _match(
             schedules=schedules,
             d_init=d_init,
         )
+        if landmarks is not None:
+            c = replace(c, confidence=map_confidence(ref_mesh, pose_mesh, c.match, landmarks))
+    return c
+
+
+def _routed_match(
+    via: Spectrum,
+    pose: Spectrum,
+    ref_mesh: Mesh,
+    via_mesh: Mesh,
+    pose_mesh: Mesh,
+    first: np.ndarray,
+    schedules: tuple,
+    landmarks: GeodesicLandmarks,
+) -> Correspondence:
+    """The reference's map to a pose through another pose: ``first`` (reference → via) composed
+    with a fresh map via → pose, scored as a map from the reference."""
+    with threadpool_limits(1):
+        c = spectral_correspondence(
+            via, pose, reference_mesh=via_mesh, pose_mesh=pose_mesh, schedules=schedules
+        )
+        from .correspondence import map_distortion
+
+        match = c.match[first]
+        return replace(
+            c,
+            match=match,
+            distortion=map_distortion(ref_mesh, pose_mesh, match),
+            confidence=map_confidence(ref_mesh, pose_mesh, match, landmarks),
+        )
+
+
+def _better(a: Correspondence, b: Correspondence) -> bool:
+    """Whether map ``a`` is to be preferred to ``b``: higher confidence by more than
+    :data:`CONFIDENCE_MARGIN` (when both have one), else lower distortion."""
+    gap = a.confidence - b.confidence
+    if np.isfinite(gap) and abs(gap) > CONFIDENCE_MARGIN:
+        return bool(gap > 0)
+    return bool(a.distortion < b.distortion)
 
 
 def _rotated(spectrum: Spectrum, pairs: tuple[int, ...], angles: tuple[float, ...]) -> Spectrum:
@@ -380,8 +489,10 @@ def _retry_failed_maps(
     schedules: tuple,
     symmetric: bool,
     runner: _Runner,
+    landmarks: GeodesicLandmarks | None = None,
 ) -> list[Correspondence]:
-    """Maps whose distortion is far above the median get a wider initial search.
+    """Maps whose distortion is far above the median, or whose confidence is below
+    :data:`MAP_CONFIDENCE_FLAG`, get a wider initial search.
 
     The sign search fails when a pose mixes two eigenfunctions with close eigenvalues by a
     rotation that is not a quarter turn (measured: Sumner's cat-04). The retry searches one
@@ -390,10 +501,10 @@ def _retry_failed_maps(
     unreliable (CraGL's cube: every pose's map partly wrong), so every pose is retried.
     """
     dist = np.array([c.distortion for c in matched])
-    if len(others) < 3 and not symmetric:
-        return matched
+    conf = np.array([c.confidence for c in matched])
     med = float(np.median(dist))
-    bad = [j for j in range(len(others)) if symmetric or dist[j] > RETRY_DISTORTION * med]
+    far = dist > RETRY_DISTORTION * med if len(others) >= 3 else np.zeros(len(others), bool)
+    bad = [j for j in range(len(others)) if symmetric or far[j] or conf[j] < MAP_CONFIDENCE_FLAG]
     if not bad:
         return matched
     ref = spectra[reference]
@@ -405,23 +516,57 @@ def _retry_failed_maps(
         for angles in grids:
             tasks.append(
                 (ref, pose, poses[reference], poses[others[j]], schedules)
-                + (RETRY_D_INIT, pairs, tuple(angles))
+                + (RETRY_D_INIT, pairs, tuple(angles), landmarks)
             )
             owner.append(j)
     log.info("retrying %d maps with %d wider searches", len(bad), len(tasks))
     out = list(matched)
     for j, c in zip(owner, runner.map(_match, tasks), strict=True):
-        if c.distortion < out[j].distortion:
+        if _better(c, out[j]):
             out[j] = c
-    for j in bad:
-        if out[j].distortion > RETRY_DISTORTION * med:
-            warnings.warn(
-                f"meshes[{others[j]}]: its map to the reference stays unreliable (distortion "
-                f"{out[j].distortion:.2f}, median over the poses {med:.2f}); its per-vertex "
-                "signals may be wrong",
-                MapQualityWarning,
-                stacklevel=3,
-            )
+    return out
+
+
+def _repair_through_poses(
+    matched: dict[int, Correspondence],
+    spectra: list[Spectrum],
+    poses: list[Mesh],
+    reference: int,
+    dna: np.ndarray,
+    schedules: tuple,
+    landmarks: GeodesicLandmarks,
+    runner: _Runner,
+) -> dict[int, Correspondence]:
+    """The pose graph: a map below :data:`REPAIR_BELOW` is composed through well-matched poses.
+
+    For each such pose, up to :data:`REPAIR_ROUTES` poses whose maps are trusted (confidence at
+    least :data:`REPAIR_BELOW`), the nearest to it in Shape-DNA (a similar pose is easier to
+    match), serve as intermediates: reference → intermediate → pose. The route of highest
+    confidence wins (by more than :data:`ROUTE_MARGIN` over the direct map; the distortion
+    of a composed map is not comparable with a direct one's). Repaired poses may serve in a
+    second round.
+    """
+    out = dict(matched)
+    tried: set[tuple[int, int]] = set()
+    for _ in range(2):
+        weak = [p for p, c in out.items() if c.confidence < REPAIR_BELOW]
+        good = [p for p, c in out.items() if c.confidence >= REPAIR_BELOW]
+        tasks, owner = [], []
+        for p in weak:
+            near = sorted((q for q in good if (q, p) not in tried), key=lambda q: dna[q, p])
+            for q in near[:REPAIR_ROUTES]:
+                tried.add((q, p))
+                tasks.append(
+                    (spectra[q], spectra[p], poses[reference], poses[q], poses[p])
+                    + (out[q].match, schedules, landmarks)
+                )
+                owner.append(p)
+        if not tasks:
+            break
+        log.info("repairing %d maps through %d routes", len(set(owner)), len(tasks))
+        for p, c in zip(owner, runner.map(_routed_match, tasks), strict=True):
+            if c.confidence > out[p].confidence + ROUTE_MARGIN:
+                out[p] = c
     return out
 
 
@@ -484,6 +629,7 @@ def analyze_poses(
     min_part_fraction: float = 0.01,
     neighbourhood: int = 24,
     jobs: int | None = None,
+    on_bad_map: OnBadMap = "warn",
 ) -> PoseAnalysis:
     """Which parts of a model are rigid and which bend, from unregistered poses.
 
@@ -522,6 +668,13 @@ def analyze_poses(
     jobs : int, optional
         Worker processes for the per-pose spectra and matches (default: CPU count, max 4).
         One pool serves both: each pose's match starts as soon as its spectrum is in.
+    on_bad_map : {"warn", "drop", "raise"}
+        What happens to a pose whose map confidence (:attr:`PoseAnalysis.map_confidence`)
+        stays below :data:`MAP_CONFIDENCE_FLAG` after the repairs (a wider initial search,
+        then routes through other poses): ``"warn"`` keeps it with a
+        :class:`MapQualityWarning` naming it; ``"drop"`` also leaves it out of the per-vertex
+        statistics (curvature range, rigid-fit residual; :attr:`PoseAnalysis.excluded`);
+        ``"raise"`` raises :class:`MapQualityError`.
 
     Returns
     -------
@@ -533,6 +686,14 @@ def analyze_poses(
         A pose has several components (the largest is analysed).
     DifferentModelWarning
         A pose's Shape-DNA is far from the reference's: probably not the same model.
+    MapQualityWarning
+        A pose's map confidence stays below :data:`MAP_CONFIDENCE_FLAG`.
+
+    Raises
+    ------
+    MapQualityError
+        With ``on_bad_map="raise"``, a pose's map confidence stays below the flag; with
+        ``"drop"``, when every other pose is dropped.
     """
     if isinstance(meshes, Mesh) or len(meshes) < 2:
         raise ValueError("meshes: pass at least two poses (a sequence of Mesh)")
@@ -544,6 +705,7 @@ def analyze_poses(
     jobs = int(jobs) if jobs else min(4, os.cpu_count() or 1)
     schedules = tuple((int(k), int(st)) for k, st in schedules)
     check_choice("curvature_smoothing", curvature_smoothing, SMOOTHINGS)
+    check_choice("on_bad_map", on_bad_map, ON_BAD_MAP)
     params = AnalysisParameters(
         reference,
         schedules,
@@ -554,6 +716,7 @@ def analyze_poses(
         min_part_fraction,
         neighbourhood,
         jobs,
+        on_bad_map,
     )
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
@@ -576,6 +739,8 @@ def analyze_poses(
         results: list = [None] * n_poses
         heads: list = [None] * n_poses  # the eigenpairs a match reads
         match_futures: dict[int, Future] = {}
+        with threadpool_limits(1):  # while the workers solve the first spectra
+            landmarks = geodesic_landmarks(poses[reference])
 
         def submit_ready_matches() -> None:
             if heads[reference] is None:
@@ -583,7 +748,16 @@ def analyze_poses(
             for p in others:
                 if heads[p] is not None and p not in match_futures:
                     match_futures[p] = runner.submit(
-                        _match, heads[reference], heads[p], poses[reference], poses[p], schedules
+                        _match,
+                        heads[reference],
+                        heads[p],
+                        poses[reference],
+                        poses[p],
+                        schedules,
+                        4,
+                        (),
+                        (),
+                        landmarks,
                     )
 
         for future in as_completed(pending):
@@ -606,16 +780,24 @@ def analyze_poses(
             schedules,
             _has_degenerate_pair(heads[reference], RETRY_D_INIT),
             runner,
+            landmarks,
         )
+        dnas = [shape_dna(s, 10, normalization="area") for s in spectra]
+        pairwise = np.array([[shape_dna_distance(a, b) for b in dnas] for a in dnas])
+        repaired = _repair_through_poses(
+            dict(zip(others, matched, strict=True)),
+            heads,
+            poses,
+            reference,
+            pairwise,
+            schedules,
+            landmarks,
+            runner,
+        )
+        matched = [repaired[p] for p in others]
     ref_spec = spectra[reference]
-    dna_ref = shape_dna(ref_spec, 10, normalization="area")
-    norm = shape_dna_distance(dna_ref, np.zeros_like(dna_ref))
-    dna_dist = np.array(
-        [
-            shape_dna_distance(dna_ref, shape_dna(s, 10, normalization="area")) / norm
-            for s in spectra
-        ]
-    )
+    norm = shape_dna_distance(dnas[reference], np.zeros_like(dnas[reference]))
+    dna_dist = pairwise[reference] / norm
     for i in np.flatnonzero(dna_dist > DIFFERENT_MODEL_RTOL):
         warnings.warn(
             f"meshes[{i}]: Shape-DNA differs from the reference's by {dna_dist[i]:.2f} (relative;"
@@ -626,11 +808,13 @@ def analyze_poses(
         )
 
     distortion = np.zeros(n_poses)
+    confidence = np.ones(n_poses)
     correspondence: list[np.ndarray] = [np.empty(0, dtype=np.int64)] * n_poses
     correspondence[reference] = np.arange(poses[reference].n_vertices, dtype=np.int64)
     for p, c in zip(others, matched, strict=True):
         correspondence[p] = c.match
         distortion[p] = c.distortion
+        confidence[p] = c.confidence
     # Mirror images: an intrinsically symmetric model may be matched to its mirror image,
     # which moves every per-vertex signal to the other side of an asymmetric pose. Detect
     # orientation-reversing maps and compose them with the reference's own symmetry.
@@ -643,18 +827,52 @@ def analyze_poses(
             sym = intrinsic_symmetry(ref_spec, poses[reference])
         if sym is not None:
             for p in mirrored:
-                correspondence[p] = correspondence[p][sym]
-                orientation[p] = map_orientation(poses[reference], poses[p], correspondence[p])
+                composed = correspondence[p][sym]
+                with threadpool_limits(1):
+                    score = map_confidence(poses[reference], poses[p], composed, landmarks)
+                if score >= confidence[p] - 0.05:  # the symmetry is itself approximate
+                    correspondence[p], confidence[p] = composed, score
+                    orientation[p] = map_orientation(poses[reference], poses[p], composed)
+    flagged = [p for p in others if confidence[p] < MAP_CONFIDENCE_FLAG]
+    if on_bad_map == "drop" and len(flagged) == len(others):
+        raise MapQualityError(
+            f"meshes: every pose but the reference has an unreliable map (confidence "
+            f"{np.round(confidence, 2).tolist()}); nothing is left to analyse; check that the "
+            "poses are of one model, or pass on_bad_map='warn'"
+        )
+    excluded = np.zeros(n_poses, dtype=bool)
+    for p in flagged:
+        what = (
+            f"meshes[{p}]: its map to the reference stays unreliable after the repairs "
+            f"(confidence {confidence[p]:.2f}, flagged below {MAP_CONFIDENCE_FLAG})"
+        )
+        if on_bad_map == "raise":
+            raise MapQualityError(
+                f"{what}; pass on_bad_map='drop' to leave it out, or remove the pose"
+            )
+        if on_bad_map == "drop":
+            excluded[p] = True
+        warnings.warn(
+            f"{what}; "
+            + (
+                "it is left out of the per-vertex statistics"
+                if on_bad_map == "drop"
+                else "its per-vertex signals may be wrong (on_bad_map='drop' leaves it out)"
+            ),
+            MapQualityWarning,
+            stacklevel=2,
+        )
+    kept = [p for p in range(n_poses) if not excluded[p]]
     timings["correspondence"] = time.perf_counter() - t1
 
     t2 = time.perf_counter()
     scale = [np.sqrt(s.area / ref_spec.area) for s in spectra]  # size of pose p / reference
     curv = [r[1] * scale[p] for p, r in enumerate(results)]
-    carried = np.stack([curv[p][correspondence[p]] for p in range(n_poses)])
+    carried = np.stack([curv[p][correspondence[p]] for p in kept])
     cmin, cmax = carried.min(axis=0), carried.max(axis=0)
     ref_mesh = poses[reference]
     positions = _matched_positions(poses, correspondence, scale)
-    del positions[reference]
+    positions = [positions[p] for p in kept if p != reference]
     with threadpool_limits(1):  # deterministic whatever the BLAS thread count
         residual = rigid_fit_residuals(ref_mesh, positions, size=neighbourhood).max(axis=0)
     sig = residual if signal == "rigidity_residual" else cmax - cmin
@@ -678,6 +896,8 @@ def analyze_poses(
         shape_dna_distance=dna_dist,
         orientation=orientation,
         map_distortion=distortion,
+        map_confidence=confidence,
+        excluded=excluded,
         parameters=params,
         timings=timings,
         spectra=spectra,

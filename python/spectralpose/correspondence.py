@@ -25,6 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
 from .embedding import unit_area_basis
@@ -33,8 +35,11 @@ from .spectrum import Spectrum
 
 __all__ = [
     "Correspondence",
+    "GeodesicLandmarks",
     "align_eigenfunctions",
+    "geodesic_landmarks",
     "intrinsic_symmetry",
+    "map_confidence",
     "map_distortion",
     "map_orientation",
     "mirror_symmetry",
@@ -104,6 +109,8 @@ class Correspondence:
         Mean embedding distance of the final point map (unit-area basis; lower is better).
     distortion : float
         :func:`map_distortion` of the map (NaN when the meshes were not given).
+    confidence : float
+        :func:`map_confidence` of the map (NaN unless computed, as the pose analysis does).
     """
 
     match: np.ndarray
@@ -111,6 +118,7 @@ class Correspondence:
     signs: np.ndarray
     residual: float
     distortion: float = float("nan")
+    confidence: float = float("nan")
 
 
 def align_eigenfunctions(
@@ -240,6 +248,114 @@ def map_orientation(reference_mesh: Mesh, pose_mesh: Mesh, match: np.ndarray) ->
     s = np.sign(np.einsum("ij,ij->i", n, ref_normals))
     w = reference_mesh.face_areas
     return float(np.sum(s * w) / np.sum(w))
+
+
+#: Landmarks (farthest-point samples, geodesic on the edge graph) of :func:`geodesic_landmarks`.
+LANDMARKS = 24
+
+#: A landmark's geodesic distance to a vertex counts as preserved by a map when it changes by
+#: less than ``max(CONSISTENT_ABS · √area, CONSISTENT_REL · distance)``: the accuracy radius of
+#: the correspondence figures, or 15% of the distance (Sumner's cat poses stretch parts of the
+#: surface by about 10%, and edge-graph paths of two triangulations differ by several percent).
+CONSISTENT_ABS = 0.05
+CONSISTENT_REL = 0.15
+
+#: A vertex must also keep its distances to most of its this-many nearest landmarks: far
+#: landmarks do not see a part twisted about its own axis (measured: TOSCA cat pose 2, its head
+#: 0.14·√area off on 27% of the surface while the far-landmark vote kept it).
+NEAR_LANDMARKS = 4
+
+#: |:func:`map_orientation`| of a correct map (direct or mirrored) measured 0.53–0.69 (10th to
+#: 90th percentile over 101 maps of 6 families within 0.05·√area on ≥ 80% of the vertices), of
+#: a wrong one 0.16–0.58: a partly mirrored or scrambled map mixes both orientations. Below
+#: this value the confidence is scaled down in proportion.
+ORIENTED = 0.5
+
+
+@dataclass(frozen=True)
+class GeodesicLandmarks:
+    """Farthest-point landmarks of a reference mesh and their geodesic distance fields.
+
+    Attributes
+    ----------
+    sources : (s,) int64 ndarray
+        Landmark vertices.
+    distances : (s, n) float64 ndarray
+        Edge-graph geodesic distance from each landmark to every vertex, divided by √area.
+    """
+
+    sources: np.ndarray
+    distances: np.ndarray
+
+
+def _edge_graph(mesh: Mesh, scale: float = 1.0) -> csr_matrix:
+    """Sparse (upper-triangular) edge graph of a mesh weighted by ``scale`` × edge length."""
+    f = mesh.faces
+    n = mesh.n_vertices
+    a = f.reshape(-1)
+    b = np.roll(f, -1, axis=1).reshape(-1)
+    key = np.unique(np.minimum(a, b) * n + np.maximum(a, b))
+    lo, hi = np.divmod(key, n)
+    w = np.linalg.norm(mesh.vertices[lo] - mesh.vertices[hi], axis=1) * scale
+    return csr_matrix((w, (lo, hi)), shape=(n, n))
+
+
+def geodesic_landmarks(mesh: Mesh, n: int = LANDMARKS) -> GeodesicLandmarks:
+    """``n`` farthest-point landmarks of ``mesh`` (edge-graph geodesics, deterministic: the first
+    is the vertex farthest from vertex 0) and their distance fields, for :func:`map_confidence`."""
+    if n < 1:
+        raise ValueError(f"n: at least one landmark is needed (got {n}); pass n >= 1")
+    g = _edge_graph(mesh)
+    d0 = dijkstra(g, directed=False, indices=[0])[0]
+    sources = [int(np.argmax(np.where(np.isfinite(d0), d0, -1.0)))]
+    rows: list[np.ndarray] = []
+    nearest = np.full(mesh.n_vertices, np.inf)
+    while True:
+        d = dijkstra(g, directed=False, indices=[sources[-1]])[0]
+        rows.append(d)
+        nearest = np.minimum(nearest, d)
+        if len(rows) == n:
+            break
+        sources.append(int(np.argmax(np.where(np.isfinite(nearest), nearest, -1.0))))
+    return GeodesicLandmarks(np.array(sources, dtype=np.int64), np.array(rows) / np.sqrt(mesh.area))
+
+
+def map_confidence(
+    reference_mesh: Mesh,
+    pose_mesh: Mesh,
+    match: np.ndarray,
+    landmarks: GeodesicLandmarks | None = None,
+) -> float:
+    """How far a point map can be trusted, from 0 (wrong) to 1, without any ground truth.
+
+    The area fraction of reference vertices whose geodesic distances to most of the
+    reference's landmarks (:func:`geodesic_landmarks`), and to most of their
+    :data:`NEAR_LANDMARKS` nearest ones, the map preserves (within
+    ``max(CONSISTENT_ABS·√area, CONSISTENT_REL·distance)``, measured in the pose from the
+    matched landmarks), scaled down by ``|orientation| / ORIENTED`` when the map's orientation
+    (:func:`map_orientation`) is mixed. Isometries score 1 whether direct or mirrored, so a
+    left/right mirror image (which the accuracy figures accept) is not penalized; a map that
+    tears, folds or scrambles a part, or mirrors only a part, loses the vertices involved.
+    It estimates the fraction of vertices matched within 0.05·√area: measured over 140 maps of
+    7 families (the pipeline's, their mirror images, maps of a weakened pipeline, after a
+    rotated near-degenerate pair, with a limb's matches permuted) the correlation is 0.84 and
+    the mean absolute difference 0.09; see :data:`~spectralpose.analysis.MAP_CONFIDENCE_FLAG`.
+    """
+    lm = landmarks if landmarks is not None else geodesic_landmarks(reference_mesh)
+    scale = np.sqrt(reference_mesh.area / pose_mesh.area)
+    g = _edge_graph(pose_mesh, scale / np.sqrt(reference_mesh.area))
+    dp = dijkstra(g, directed=False, indices=match[lm.sources])[:, match]
+    tol = np.maximum(CONSISTENT_ABS, CONSISTENT_REL * lm.distances)
+    ok = np.abs(dp - lm.distances) < tol
+    kept = ok.mean(axis=0) > 0.5
+    near = np.argsort(lm.distances, axis=0)[: min(NEAR_LANDMARKS, len(lm.sources))]
+    kept &= np.take_along_axis(ok, near, axis=0).mean(axis=0) > 0.5
+    w = reference_mesh.face_areas
+    # vertex areas (a third of each face) weight the vertices
+    area = np.bincount(reference_mesh.faces.reshape(-1), np.repeat(w / 3, 3), len(match))
+    consistent = float(area @ kept / area.sum())
+    oriented = min(1.0, abs(map_orientation(reference_mesh, pose_mesh, match)) / ORIENTED)
+    return consistent * oriented
 
 
 def mirror_symmetry(mesh: Mesh, *, rtol: float = 0.02) -> np.ndarray | None:

@@ -7,7 +7,12 @@ import pytest
 from scipy.stats import rankdata
 
 from spectralpose import Mesh, laplace_spectrum
-from spectralpose.analysis import DifferentModelWarning, PoseAnalysis, analyze_poses
+from spectralpose.analysis import (
+    DifferentModelWarning,
+    MapQualityWarning,
+    PoseAnalysis,
+    analyze_poses,
+)
 from spectralpose.correspondence import map_distortion, spectral_correspondence
 from spectralpose.curvature import (
     HEAT_TIME,
@@ -131,7 +136,11 @@ def test_errors_and_different_model_warning(figures):
         analyze_poses([figures[0].mesh, figures[1].mesh], reference=5)
     with pytest.raises(ValueError, match="signal: unknown"):
         analyze_poses([figures[0].mesh, figures[1].mesh], signal="x")  # type: ignore[arg-type]
-    with pytest.warns(DifferentModelWarning, match="different model"):
+    # the torus' map is also flagged (tests/unit/test_map_confidence.py)
+    with (
+        pytest.warns(DifferentModelWarning, match="different model"),
+        pytest.warns(MapQualityWarning, match=r"meshes\[1\]"),
+    ):
         analyze_poses([figures[0].mesh, torus(60, 30)], jobs=1)
 
 
@@ -216,19 +225,19 @@ def test_symmetric_reference_searches_every_pose(figures, monkeypatch):
     original = analysis_module._match
 
     def counting(*args):
-        calls.append(args[5:])  # retries: d_init, pairs, angles
+        calls.append(args[5:8])  # d_init, pairs, angles (a plain match: 4, (), ())
         return original(*args)
 
     monkeypatch.setattr(analysis_module, "_match", counting)
     bent = Mesh.from_arrays(tube.vertices * [1.0, 1.1, 0.95], tube.faces)
     a = analyze_poses([tube, bent], k_smooth=20, jobs=1)
-    retries = [c for c in calls if c]
+    retries = [c for c in calls if c != (4, (), ())]
     assert retries and all(d == 5 for d, _, _ in retries)
     assert {angles for _, _, angles in retries} >= {(0.0,), (np.pi / 8,)}  # the rotations
     assert a.map_distortion[1] < 0.1
     calls.clear()
     analyze_poses([f.mesh for f in figures[:2]], k_smooth=20, jobs=1)
-    assert calls == [()]  # one plain match, no retry
+    assert calls == [(4, (), ())]  # one plain match, no retry
 
 
 def _kabsch_residuals_twin(reference: Mesh, pose: np.ndarray, size: int) -> np.ndarray:

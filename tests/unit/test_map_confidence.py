@@ -1,0 +1,146 @@
+"""The map confidence on synthetic broken maps, and what the analysis does with a flagged pose."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from spectralpose import Mesh, laplace_spectrum
+from spectralpose.analysis import (
+    MAP_CONFIDENCE_FLAG,
+    DifferentModelWarning,
+    MapQualityError,
+    MapQualityWarning,
+    PoseAnalysis,
+    analyze_poses,
+)
+from spectralpose.correspondence import (
+    geodesic_landmarks,
+    map_confidence,
+    map_orientation,
+    nearest_neighbors,
+)
+from spectralpose.embedding import unit_area_basis
+from spectralpose.samples import figure_poses, icosphere
+
+
+@pytest.fixture(scope="module")
+def rest() -> Mesh:
+    return figure_poses(1, kind="quadruped", seed=0, resolution=32)[0].mesh
+
+
+@pytest.fixture(scope="module")
+def landmarks(rest):
+    return geodesic_landmarks(rest)
+
+
+def mirror_of(mesh: Mesh) -> np.ndarray:
+    """The figure's left/right mirror (it is symmetric in y by construction)."""
+    return nearest_neighbors(mesh.vertices * [1.0, -1.0, 1.0], mesh.vertices)[0]
+
+
+def within(mesh: Mesh, match: np.ndarray, truth: np.ndarray) -> float:
+    """Fraction of vertices matched within 0.05·√area of ``truth`` (a self-map's true image)."""
+    err = np.linalg.norm(mesh.vertices[match] - mesh.vertices[truth], axis=1)
+    return float(np.mean(err < 0.05 * np.sqrt(mesh.area)))
+
+
+def test_landmarks_are_spread_and_checked(rest, landmarks):
+    assert landmarks.sources.shape == (24,) and len(set(landmarks.sources.tolist())) == 24
+    assert landmarks.distances.shape == (24, rest.n_vertices)
+    np.testing.assert_allclose(landmarks.distances[np.arange(24), landmarks.sources], 0.0)
+    with pytest.raises(ValueError, match="n: at least one landmark"):
+        geodesic_landmarks(rest, 0)
+
+
+def test_identity_and_an_exact_mirror_are_trusted(rest, landmarks):
+    """An exact mirror counts as a correct map in the accuracy figures: it must not be flagged."""
+    identity = np.arange(rest.n_vertices)
+    assert map_confidence(rest, rest, identity, landmarks) == pytest.approx(1.0)
+    mirror = mirror_of(rest)
+    assert map_orientation(rest, rest, mirror) < -0.5
+    assert map_confidence(rest, rest, mirror, landmarks) > 0.95
+    # a scaled copy: the confidence is scale-free
+    big = Mesh.from_arrays(rest.vertices * 3.0, rest.faces)
+    assert map_confidence(rest, big, mirror, landmarks) > 0.95
+
+
+def test_a_permuted_limb_loses_its_area(rest, landmarks):
+    """Scrambling the matches of the vertices near the first landmarks (the ends of the legs,
+    the head, the tail) leaves them out of the confidence, which follows the true fraction
+    matched from below (measured: 0.939 for 0.944 matched, 0.643 for 0.720: the vertices next
+    to a scrambled part lose their nearest landmarks)."""
+    rng = np.random.default_rng(0)
+    identity = np.arange(rest.n_vertices)
+    for n, radius, flagged in ((4, 0.1, False), (8, 0.15, True)):
+        region = np.flatnonzero((landmarks.distances[:n] < radius).any(axis=0))
+        match = identity.copy()
+        match[region] = rng.permutation(region)
+        truth = within(rest, match, identity)
+        conf = map_confidence(rest, rest, match, landmarks)
+        assert truth - 0.12 < conf < truth + 0.03  # it estimates the fraction matched
+        assert (conf < MAP_CONFIDENCE_FLAG) == flagged
+
+
+def test_a_rotated_eigenfunction_pair_is_flagged(rest, landmarks):
+    """A self-map through the embedding with two eigenfunctions rotated by 45°: the broken
+    maps the sign search must avoid (a pose can mix a near-degenerate pair by any angle)."""
+    spec = laplace_spectrum(rest, 8)
+    phi = unit_area_basis(spec, 8)[:, 1:4]
+    c, s = np.cos(np.pi / 4), np.sin(np.pi / 4)
+    rotated = phi.copy()
+    rotated[:, 0], rotated[:, 1] = c * phi[:, 0] - s * phi[:, 1], s * phi[:, 0] + c * phi[:, 1]
+    match = nearest_neighbors(phi, rotated)[0]
+    identity = np.arange(rest.n_vertices)
+    true = max(within(rest, match, identity), within(rest, match, mirror_of(rest)))
+    assert true < 0.5
+    assert map_confidence(rest, rest, match, landmarks) < MAP_CONFIDENCE_FLAG
+
+
+#: Small bases keep the analyses of this file quick (the ellipsoid's map is retried and routed).
+QUICK = dict(k_smooth=20, schedules=((20, 4),), jobs=1)
+
+
+@pytest.fixture(scope="module")
+def with_a_wrong_model():
+    """Two quadruped poses and an ellipsoid: the ellipsoid's map cannot be right."""
+    figs = figure_poses(2, kind="quadruped", seed=0, resolution=32)
+    ball = icosphere(4)
+    return [
+        figs[0].mesh,
+        figs[1].mesh,
+        Mesh.from_arrays(ball.vertices * [2.0, 1.0, 0.6], ball.faces),
+    ]
+
+
+def test_on_bad_map_warn_drop_raise(with_a_wrong_model, tmp_path):
+    meshes = with_a_wrong_model
+    with pytest.warns(DifferentModelWarning), pytest.warns(MapQualityWarning, match=r"meshes\[2\]"):
+        warned = analyze_poses(meshes, **QUICK)
+    assert warned.map_confidence[0] == 1.0 and warned.map_confidence[1] > MAP_CONFIDENCE_FLAG
+    assert warned.map_confidence[2] < MAP_CONFIDENCE_FLAG
+    assert not warned.excluded.any()
+    with (
+        pytest.warns(DifferentModelWarning),
+        pytest.warns(MapQualityWarning, match=r"meshes\[2\].*left out"),
+    ):
+        dropped = analyze_poses(meshes, **QUICK, on_bad_map="drop")
+    np.testing.assert_array_equal(dropped.excluded, [False, False, True])
+    carried = np.stack([dropped.mean_curvature[p][dropped.correspondence[p]] for p in (0, 1)])
+    np.testing.assert_allclose(dropped.curvature_range, np.ptp(carried, axis=0))
+    with pytest.warns(DifferentModelWarning), pytest.raises(MapQualityError, match=r"meshes\[2\]"):
+        analyze_poses(meshes, **QUICK, on_bad_map="raise")
+    with pytest.raises(ValueError, match="on_bad_map: unknown"):
+        analyze_poses(meshes, on_bad_map="ignore")  # type: ignore[arg-type]
+    with pytest.warns(DifferentModelWarning), pytest.raises(MapQualityError, match="every pose"):
+        analyze_poses([meshes[0], meshes[2]], **QUICK, on_bad_map="drop")
+    # saved and loaded with the analysis; files written before 0.3 still load
+    back = PoseAnalysis.load(dropped.save(tmp_path / "d.npz"))
+    np.testing.assert_array_equal(back.map_confidence, dropped.map_confidence)
+    np.testing.assert_array_equal(back.excluded, dropped.excluded)
+    assert back.parameters.on_bad_map == "drop"
+    with np.load(tmp_path / "d.npz") as d:
+        old = {k: d[k] for k in d.files if k not in ("map_confidence", "excluded")}
+    np.savez(tmp_path / "old.npz", **old)
+    legacy = PoseAnalysis.load(tmp_path / "old.npz")
+    assert np.isnan(legacy.map_confidence).all() and not legacy.excluded.any()
