@@ -492,7 +492,8 @@ def _retry_failed_maps(
     landmarks: GeodesicLandmarks | None = None,
 ) -> list[Correspondence]:
     """Maps whose distortion is far above the median, or whose confidence is below
-    :data:`MAP_CONFIDENCE_FLAG`, get a wider initial search.
+    :data:`REPAIR_BELOW`, get a wider initial search (measured: TOSCA cat pose 2, 0.60 of
+    its vertices matched at confidence 0.845, is retried to 0.885 matched).
 
     The sign search fails when a pose mixes two eigenfunctions with close eigenvalues by a
     rotation that is not a quarter turn (measured: Sumner's cat-04). The retry searches one
@@ -504,7 +505,7 @@ def _retry_failed_maps(
     conf = np.array([c.confidence for c in matched])
     med = float(np.median(dist))
     far = dist > RETRY_DISTORTION * med if len(others) >= 3 else np.zeros(len(others), bool)
-    bad = [j for j in range(len(others)) if symmetric or far[j] or conf[j] < MAP_CONFIDENCE_FLAG]
+    bad = [j for j in range(len(others)) if symmetric or far[j] or conf[j] < REPAIR_BELOW]
     if not bad:
         return matched
     ref = spectra[reference]
@@ -824,7 +825,7 @@ def analyze_poses(
     mirrored = [p for p in others if orientation[p] < MIRRORED_BELOW]
     if mirrored:
         with threadpool_limits(1):
-            sym = intrinsic_symmetry(ref_spec, poses[reference])
+            sym = intrinsic_symmetry(ref_spec, poses[reference], landmarks)
         if sym is not None:
             for p in mirrored:
                 composed = correspondence[p][sym]

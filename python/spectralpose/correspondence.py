@@ -382,23 +382,43 @@ def mirror_symmetry(mesh: Mesh, *, rtol: float = 0.02) -> np.ndarray | None:
     return best[1] if best[0] < rtol * np.sqrt(mesh.area) else None
 
 
-def intrinsic_symmetry(spectrum: Spectrum, mesh: Mesh) -> np.ndarray | None:
+#: A self-map counts as the surface's intrinsic (left/right) symmetry when it reverses the
+#: orientation and its :func:`map_confidence` is at least this. Measured on the 10 Sumner cat and
+#: 6 TOSCA centaur poses, each taken as the reference: the correct candidates scored 0.92–1.0
+#: (but one, 0.98, matched on 0.81), the wrong ones (a principal plane of a pose that is not
+#: mirror-symmetric in space, matched on 0.35–0.74) 0.17–0.90.
+SYMMETRY_CONFIDENCE = 0.9
+
+
+def intrinsic_symmetry(
+    spectrum: Spectrum, mesh: Mesh, landmarks: GeodesicLandmarks | None = None
+) -> np.ndarray | None:
     """The orientation-reversing self-map of a (left/right) symmetric surface, or None.
 
-    First the reflection in a principal plane (:func:`mirror_symmetry`: exact for a rest pose
-    modelled symmetric); otherwise :func:`spectral_correspondence` of the surface to itself
-    without the identity, kept when it reverses orientation (``map_orientation < -0.5``) with a
-    map distortion below 0.5. Returns the (n,) int64 map or None.
+    Two candidates: the reflection in a principal plane (:func:`mirror_symmetry`: exact for a
+    pose modelled symmetric in space) and :func:`spectral_correspondence` of the surface to
+    itself without the identity (intrinsic: the pose need not be symmetric in space). Each must
+    reverse the orientation and reach :data:`SYMMETRY_CONFIDENCE` in :func:`map_confidence` (an
+    isometry scores 1); the more confident is returned (the plane on a tie within 0.01).
+    Measured with each Sumner cat pose as the reference: the principal plane alone was taken
+    for 7 of 10 poses and wrong (0.35–0.74 of the vertices within 0.05·√area of their true
+    mirror) for 5 of them; the confidence rejects those, and the spectral self-map gives 0.81–0.99.
+    Returns the (n,) int64 map or None.
     """
-    sym = mirror_symmetry(mesh)
-    if sym is not None and map_orientation(mesh, mesh, sym) < -0.5:
-        return sym
-    c = spectral_correspondence(
+    lm = landmarks if landmarks is not None else geodesic_landmarks(mesh)
+    plane = mirror_symmetry(mesh)
+    spectral = spectral_correspondence(
         spectrum, spectrum, reference_mesh=mesh, pose_mesh=mesh, exclude_identity=True
-    )
-    if map_orientation(mesh, mesh, c.match) < -0.5 and c.distortion < 0.5:
-        return c.match
-    return None
+    ).match
+    best: tuple[float, np.ndarray] | None = None
+    for i, cand in enumerate(c for c in (plane, spectral) if c is not None):
+        if map_orientation(mesh, mesh, cand) >= 0:
+            continue
+        conf = map_confidence(mesh, mesh, cand, lm)
+        rank = conf - 0.01 * i  # the plane (i = 0) wins a tie within 0.01
+        if conf >= SYMMETRY_CONFIDENCE and (best is None or rank > best[0]):
+            best = (rank, cand)
+    return None if best is None else best[1]
 
 
 #: Refinement schedules tried after the sign search, as (k_final, step). Measured: (60, 4) is

@@ -355,11 +355,15 @@ def check_confidence(name: str, a: PoseAnalysis, within: np.ndarray, named: set[
 #: Fraction of the reference's vertices within 0.05·√area (true point or mirror), (mean,
 #: worst pose) floors: measured figures (see each test) less 0.02, the worst pose less 0.03.
 #: The issue's targets (mean 0.95, every pose 0.85) are met where the floor says so.
+#: Measured on the first 4 poses: cat 0.905 / 0.885 / 0.839 (pose 2 retried from 0.604),
+#: horse 0.978 / 0.959 / 0.980, centaur 0.982 / 0.866 / 0.968, victoria 0.989 / 0.860 / 0.960.
+#: Issue targets missed: the cat's mean (0.876) and worst pose, the centaur's and victoria's
+#: means (0.939, 0.936).
 TOSCA_FLOORS = {
-    "cat": (0.0, 0.0),
-    "horse": (0.0, 0.0),
-    "centaur": (0.0, 0.0),
-    "victoria": (0.0, 0.0),
+    "cat": (0.85, 0.80),
+    "horse": (0.95, 0.92),
+    "centaur": (0.91, 0.83),
+    "victoria": (0.91, 0.83),
 }
 
 #: Poses per TOSCA family in the tests (15k–46k vertices each; all poses were measured once
@@ -416,3 +420,34 @@ def test_procedural_quadruped_correspondence_and_confidence():
     assert within.mean() >= PROCEDURAL_FLOORS[0]
     assert within.min() >= PROCEDURAL_FLOORS[1]
     check_confidence("procedural quadruped", a, within, named)
+
+
+def test_intrinsic_symmetry_of_asymmetric_sumner_cat_poses():
+    """Each Sumner cat pose whose principal-plane reflection fits (within 2% of √area) but is
+    not its left/right symmetry (measured 0.35-0.74 of the vertices within 0.05·√area of their
+    true mirror: poses 1, 7, 8, 9) as its own reference: the confidence rejects the plane and
+    the spectral self-map is taken (measured 0.92-0.99)."""
+    from spectralpose import laplace_spectrum
+    from spectralpose.correspondence import intrinsic_symmetry, mirror_symmetry
+
+    root = require_data("sumner_deftransfer/cat-poses")
+    folder = root / "sumner_deftransfer/cat-poses"
+    meshes = [load(folder / "cat-reference.obj")]
+    meshes += [load(p) for p in sorted(folder.glob("cat-[0-9]*.obj"))]
+    mirror = family_mirror(meshes)
+    got = []
+    for p in (1, 7, 8, 9):
+        m = meshes[p]
+        sqa = np.sqrt(m.area)
+        plane = mirror_symmetry(m)
+        assert plane is not None
+        plane_ok = np.mean(
+            np.linalg.norm(m.vertices[plane] - m.vertices[mirror], axis=1) < 0.05 * sqa
+        )
+        sym = intrinsic_symmetry(laplace_spectrum(m, 61), m)
+        assert sym is not None
+        ok = np.mean(np.linalg.norm(m.vertices[sym] - m.vertices[mirror], axis=1) < 0.05 * sqa)
+        got.append((round(float(plane_ok), 3), round(float(ok), 3)))
+    print(f"\nsumner cat intrinsic symmetry (plane, chosen): {got}")
+    assert all(plane < 0.8 for plane, _ in got)
+    assert all(chosen >= 0.88 for _, chosen in got)

@@ -144,3 +144,26 @@ def test_on_bad_map_warn_drop_raise(with_a_wrong_model, tmp_path):
     np.savez(tmp_path / "old.npz", **old)
     legacy = PoseAnalysis.load(tmp_path / "old.npz")
     assert np.isnan(legacy.map_confidence).all() and not legacy.excluded.any()
+
+
+def test_intrinsic_symmetry_of_a_pose_that_is_not_symmetric_in_space():
+    """A walking figure is not mirror-symmetric in space: no principal plane gives its
+    left/right symmetry, the spectral self-map does (a principal plane that fits but is wrong
+    is rejected by the confidence: tests/realdata, Sumner cat poses as references)."""
+    from spectralpose.correspondence import intrinsic_symmetry, mirror_symmetry
+
+    figs = figure_poses(3, kind="quadruped", seed=0, resolution=32)
+    rest, bent = figs[0], figs[1]  # "walk": the left and right legs swing apart
+    sym = intrinsic_symmetry(laplace_spectrum(bent.mesh, 61), bent.mesh)
+    assert sym is not None
+    # the truth: the rest figure's mirror, carried to the bent pose by the bones' transforms
+    x = rest.mesh.vertices
+    mirror = mirror_of(rest.mesh)
+    carried = np.einsum(
+        "nij,nj->ni", bent.bone_transforms[rest.bone_of_vertex][:, :3], np.c_[x, np.ones(len(x))]
+    )
+    near = nearest_neighbors(carried, bent.mesh.vertices)[0]  # each rest vertex in the pose
+    sqa = np.sqrt(bent.mesh.area)
+    err = np.linalg.norm(bent.mesh.vertices[sym[near]] - carried[mirror], axis=1)
+    assert np.mean(err < 0.05 * sqa) > 0.9
+    assert mirror_symmetry(bent.mesh) is None  # no principal plane fits (measured 0.994 matched)
