@@ -22,8 +22,8 @@ from .correspondence import (
     DEFAULT_SCHEDULES,
     Correspondence,
     GeodesicLandmarks,
+    _scored_symmetry,
     geodesic_landmarks,
-    intrinsic_symmetry,
     map_confidence,
     map_orientation,
     spectral_correspondence,
@@ -825,10 +825,14 @@ def analyze_poses(
     mirrored = [p for p in others if orientation[p] < MIRRORED_BELOW]
     if mirrored:
         with threadpool_limits(1):
-            sym = intrinsic_symmetry(ref_spec, poses[reference], landmarks)
+            sym, sym_conf = _scored_symmetry(ref_spec, poses[reference], landmarks)
         if sym is not None:
             for p in mirrored:
                 composed = correspondence[p][sym]
+                if sym_conf >= 0.99:  # an isometry: the confidence stays
+                    correspondence[p] = composed
+                    orientation[p] = map_orientation(poses[reference], poses[p], composed)
+                    continue
                 with threadpool_limits(1):
                     score = map_confidence(poses[reference], poses[p], composed, landmarks)
                 if score >= confidence[p] - 0.05:  # the symmetry is itself approximate

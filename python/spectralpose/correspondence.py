@@ -282,10 +282,16 @@ class GeodesicLandmarks:
         Landmark vertices.
     distances : (s, n) float64 ndarray
         Edge-graph geodesic distance from each landmark to every vertex, divided by √area.
+    nearest : (min(s, NEAR_LANDMARKS), n) int64 ndarray
+        The landmarks nearest to each vertex (rows of ``distances``), nearest first.
+    weights : (n,) float64 ndarray
+        Each vertex's share of the area (a third of its faces'), summing to 1.
     """
 
     sources: np.ndarray
     distances: np.ndarray
+    nearest: np.ndarray
+    weights: np.ndarray
 
 
 def _edge_graph(mesh: Mesh, scale: float = 1.0) -> csr_matrix:
@@ -317,7 +323,12 @@ def geodesic_landmarks(mesh: Mesh, n: int = LANDMARKS) -> GeodesicLandmarks:
         if len(rows) == n:
             break
         sources.append(int(np.argmax(np.where(np.isfinite(nearest), nearest, -1.0))))
-    return GeodesicLandmarks(np.array(sources, dtype=np.int64), np.array(rows) / np.sqrt(mesh.area))
+    distances = np.array(rows) / np.sqrt(mesh.area)
+    nearest = np.argsort(distances, axis=0)[: min(NEAR_LANDMARKS, n)]
+    area = np.bincount(mesh.faces.reshape(-1), np.repeat(mesh.face_areas / 3, 3), mesh.n_vertices)
+    return GeodesicLandmarks(
+        np.array(sources, dtype=np.int64), distances, nearest, area / area.sum()
+    )
 
 
 def map_confidence(
@@ -348,12 +359,8 @@ def map_confidence(
     tol = np.maximum(CONSISTENT_ABS, CONSISTENT_REL * lm.distances)
     ok = np.abs(dp - lm.distances) < tol
     kept = ok.mean(axis=0) > 0.5
-    near = np.argsort(lm.distances, axis=0)[: min(NEAR_LANDMARKS, len(lm.sources))]
-    kept &= np.take_along_axis(ok, near, axis=0).mean(axis=0) > 0.5
-    w = reference_mesh.face_areas
-    # vertex areas (a third of each face) weight the vertices
-    area = np.bincount(reference_mesh.faces.reshape(-1), np.repeat(w / 3, 3), len(match))
-    consistent = float(area @ kept / area.sum())
+    kept &= np.take_along_axis(ok, lm.nearest, axis=0).mean(axis=0) > 0.5
+    consistent = float(lm.weights @ kept)
     oriented = min(1.0, abs(map_orientation(reference_mesh, pose_mesh, match)) / ORIENTED)
     return consistent * oriented
 
@@ -399,26 +406,37 @@ def intrinsic_symmetry(
     pose modelled symmetric in space) and :func:`spectral_correspondence` of the surface to
     itself without the identity (intrinsic: the pose need not be symmetric in space). Each must
     reverse the orientation and reach :data:`SYMMETRY_CONFIDENCE` in :func:`map_confidence` (an
-    isometry scores 1); the more confident is returned (the plane on a tie within 0.01).
+    isometry scores 1); the more confident is returned (the plane on a tie within 0.01, and
+    without computing the self-map when it scores 0.99 or more).
     Measured with each Sumner cat pose as the reference: the principal plane alone was taken
     for 7 of 10 poses and wrong (0.35–0.74 of the vertices within 0.05·√area of their true
     mirror) for 5 of them; the confidence rejects those, and the spectral self-map gives 0.81–0.99.
     Returns the (n,) int64 map or None.
     """
+    return _scored_symmetry(spectrum, mesh, landmarks)[0]
+
+
+def _scored_symmetry(
+    spectrum: Spectrum, mesh: Mesh, landmarks: GeodesicLandmarks | None = None
+) -> tuple[np.ndarray | None, float]:
+    """:func:`intrinsic_symmetry` and its :func:`map_confidence` (NaN with no symmetry)."""
     lm = landmarks if landmarks is not None else geodesic_landmarks(mesh)
+    best: tuple[float, np.ndarray] | None = None
     plane = mirror_symmetry(mesh)
+    if plane is not None and map_orientation(mesh, mesh, plane) < 0:
+        conf = map_confidence(mesh, mesh, plane, lm)
+        if conf >= 0.99:  # a pose symmetric in space: the self-map cannot do better
+            return plane, conf
+        if conf >= SYMMETRY_CONFIDENCE:
+            best = (conf + 0.01, plane)  # the plane wins a tie within 0.01
     spectral = spectral_correspondence(
         spectrum, spectrum, reference_mesh=mesh, pose_mesh=mesh, exclude_identity=True
     ).match
-    best: tuple[float, np.ndarray] | None = None
-    for i, cand in enumerate(c for c in (plane, spectral) if c is not None):
-        if map_orientation(mesh, mesh, cand) >= 0:
-            continue
-        conf = map_confidence(mesh, mesh, cand, lm)
-        rank = conf - 0.01 * i  # the plane (i = 0) wins a tie within 0.01
-        if conf >= SYMMETRY_CONFIDENCE and (best is None or rank > best[0]):
-            best = (rank, cand)
-    return None if best is None else best[1]
+    if map_orientation(mesh, mesh, spectral) < 0:
+        conf = map_confidence(mesh, mesh, spectral, lm)
+        if conf >= SYMMETRY_CONFIDENCE and (best is None or conf > best[0]):
+            best = (conf, spectral)
+    return (None, float("nan")) if best is None else (best[1], min(best[0], 1.0))
 
 
 #: Refinement schedules tried after the sign search, as (k_final, step). Measured: (60, 4) is
