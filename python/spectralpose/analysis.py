@@ -76,11 +76,6 @@ REPAIR_BELOW = 0.85
 REPAIR_ROUTES = 2
 ROUTE_MARGIN = 0.02
 
-#: Two maps of one pose whose confidences differ by less than this are told apart by their
-#: distortion instead: the confidence is an estimate (its error against the true fraction
-#: matched was 0.09 on average), too coarse to rank two good maps.
-CONFIDENCE_MARGIN = 0.05
-
 #: Shape-DNA distance (area form, index-weighted, 10 values) relative to the reference's own
 #: weighted DNA norm above which two "poses" are probably different models. Measured: within
 #: pose families 0.016–0.086 (Sumner, TOSCA, CraGL cube/cheburashka), up to 0.19 for CraGL's
@@ -427,15 +422,6 @@ def _routed_match(
         )
 
 
-def _better(a: Correspondence, b: Correspondence) -> bool:
-    """Whether map ``a`` is to be preferred to ``b``: higher confidence by more than
-    :data:`CONFIDENCE_MARGIN` (when both have one), else lower distortion."""
-    gap = a.confidence - b.confidence
-    if np.isfinite(gap) and abs(gap) > CONFIDENCE_MARGIN:
-        return bool(gap > 0)
-    return bool(a.distortion < b.distortion)
-
-
 def _rotated(spectrum: Spectrum, pairs: tuple[int, ...], angles: tuple[float, ...]) -> Spectrum:
     """The spectrum with each pair ``(i, i+1)`` of non-constant eigenvectors rotated."""
     v = spectrum.eigenvectors.copy()
@@ -523,7 +509,9 @@ def _retry_failed_maps(
     log.info("retrying %d maps with %d wider searches", len(bad), len(tasks))
     out = list(matched)
     for j, c in zip(owner, runner.map(_match, tasks), strict=True):
-        if _better(c, out[j]):
+        # the lowest distortion: measured on CraGL's cube (symmetric reference, every pose
+        # retried) the highest confidence instead took its curvature-range AUC 0.79 -> 0.72
+        if c.distortion < out[j].distortion:
             out[j] = c
     return out
 
