@@ -21,9 +21,9 @@ import warnings
 from pathlib import Path
 
 import pytest
+from spectralpose.analysis import analyze_poses
 
 from spectralpose import MeshQualityWarning, load_mesh
-from spectralpose.analysis import analyze_poses
 from spectralpose.rig import build_rig, interpolate, pose_targets, save_bvh, save_gltf
 
 DATA = Path(

@@ -76,7 +76,10 @@ MEASURED_PR = {"cylinder": (1.0, 1.0), "cube": (1.0, 1.0), "cheburashka": (0.53,
 #: The surface signal (the analysis' heat-smoothed curvature range), measured: the cube's range
 #: through the maps is one plateau over the articulated middle, on which the peaks miss two of
 #: its three inner joints by more than 5%.
-MEASURED_PR_SURFACE = {"cylinder": (0.83, 1.0), "cube": (0.6, 0.6), "cheburashka": (0.57, 0.58)}
+#: Cheburashka measured 0.5 / 0.5 since its pose 4's doubtful map is repaired (0.562 -> 0.955 of
+#: its vertices within 0.05·√area of the true, not mirrored, vertex): a better map, a worse
+#: surface-signal joint figure.
+MEASURED_PR_SURFACE = {"cylinder": (0.83, 1.0), "cube": (0.6, 0.6), "cheburashka": (0.5, 0.5)}
 
 
 def _one_joint_under(measured: dict[str, tuple[float, float]]) -> dict[str, tuple[float, float]]:
