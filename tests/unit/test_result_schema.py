@@ -84,3 +84,23 @@ def test_stored_documents_of_release_0_2_0_still_load(validator) -> None:
         assert doc.kind == ("model" if "model" in path.name else "single")
         assert len(doc.inputs) == doc.summary["n_poses"] == len(doc.shape_dna["names"])
         assert dumps(doc.to_json()) == text  # read and written back, byte for byte
+
+
+def test_model_document_carries_the_map_confidence(produced, tmp_path) -> None:
+    s = produced["model"]["summary"]
+    n = s["n_poses"]
+    assert len(s["map_confidence"]) == n and len(s["excluded"]) == n
+    assert s["map_confidence"][s["reference"]] == 1.0
+    assert all(0.0 <= c <= 1.0 for c in s["map_confidence"])
+    assert 0.0 < s["map_flag"] < 1.0 and not any(s["excluded"])
+    # the report's inputs table shows each pose's confidence, and marks a flagged one
+    from spectralpose.viz.report import write_item_report
+
+    doc = json.loads(json.dumps(produced["model"]))
+    page = write_item_report(tmp_path, doc).read_text(encoding="utf-8")
+    assert "map confidence" in page and "1.000 (reference)" in page
+    other = 1 - s["reference"]
+    doc["summary"]["map_confidence"][other] = 0.5
+    doc["summary"]["excluded"][other] = True
+    page = write_item_report(tmp_path, doc).read_text(encoding="utf-8")
+    assert "<b>0.500 — left out of the statistics</b>" in page

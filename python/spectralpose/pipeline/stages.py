@@ -53,6 +53,7 @@ import numpy as np
 from .._files import dumps, file_digest, save_atomic, write_text_atomic
 from ..errors import SpectralPoseError
 from ..mesh.gate import Mesh
+from ..pose.analysis import MAP_CONFIDENCE_FLAG
 from ..skeleton.extract import Skeleton
 from ..skeleton.joints import Joints
 from ..spectral.spectrum import Spectrum
@@ -234,7 +235,9 @@ def analyze_files(
         ``articulated_fraction`` (share of the reference's *area*; ``articulated_vertex_fraction``
         is the share of its vertices), ``part_area_fractions`` (area share of each rigid part,
         the parts legend's numbers), ``orientation`` (per pose: ``up``, ``rule``, ``detail``,
-        with figures), ``shape_dna_distance`` (relative, per pose), ``segmentation``
+        with figures), ``shape_dna_distance`` (relative, per pose), ``map_confidence`` (per pose,
+        0 to 1, the reference 1; below ``map_flag`` the map is flagged), ``excluded`` (per pose,
+        left out of the rigidity statistics), ``segmentation``
         (or null); for both ``skeleton`` (``n_nodes``, ``n_ends``, ``n_branches``,
         ``n_cycles``) and ``joints`` (``n_joints``, ``n_bones``, ``method``, ``signal``) or
         null when no skeleton could be built (the reason is in ``warnings``).
@@ -513,6 +516,9 @@ def analysis_summary(analysis: Any, reference: Spectrum, inputs: Inputs) -> dict
         "articulated_vertex_fraction": float(analysis.articulated.mean()),
         "part_area_fractions": [float(x) for x in analysis.part_area_fractions],
         "shape_dna_distance": [float(x) for x in analysis.shape_dna_distance],
+        "map_confidence": [_finite(x) for x in analysis.map_confidence],
+        "map_flag": float(MAP_CONFIDENCE_FLAG),
+        "excluded": [bool(x) for x in analysis.excluded],
         "analysis_timings": analysis.timings,
         "segmentation": segmentation_scores(analysis, inputs.segmentations)
         if any(inputs.segmentations)

@@ -62,7 +62,8 @@ def _replace(src: Path, dst: Path) -> Path:
 def _measure(text: str, fontsize: float) -> float:
     from .render import _text_px
 
-    return _text_px(text, fontsize)
+    # the widest line: Agg measures one line, and row titles may hold several
+    return max(_text_px(line, fontsize) for line in text.split("\n"))
 
 
 def _wrap(panels: Sequence[Path], max_width: int) -> list[list[Path]]:
@@ -446,6 +447,22 @@ def _file_links(out: Path, files: dict[str, Any]) -> list[str]:
     return found
 
 
+def _confidence_cell(summary: dict[str, Any], i: int) -> str:
+    """The map confidence of pose ``i`` (result.json ``summary.map_confidence``), flagged in bold
+    below ``summary.map_flag``; "—" in documents written before the confidence existed."""
+    values = summary.get("map_confidence")
+    if not values or values[i] is None:
+        return "—"
+    text = f"{float(values[i]):.3f}"
+    if i == summary["reference"]:
+        return f"{text} (reference)"
+    if values[i] < summary.get("map_flag", 0.0):
+        left_out = (summary.get("excluded") or [False] * len(values))[i]
+        what = "left out of the statistics" if left_out else "unreliable map"
+        return f"<b>{text} — {what}</b>"
+    return text
+
+
 def write_item_report(out: Path, doc: dict[str, Any]) -> Path:
     """``index.html`` of one result folder, from its ``result.json`` document."""
     s = doc["summary"]
@@ -471,6 +488,7 @@ def write_item_report(out: Path, doc: dict[str, Any]) -> Path:
         ]
         if doc["kind"] == "model":
             row.append(_fmt(s["shape_dna_distance"][i], 3))
+            row.append(_confidence_cell(s, i))
         if orient:
             o = orient[i]
             row.append(f"<b>{_e(o['up'])}</b> ({_e(o['rule'])}: {_e(o['detail'])})")
@@ -478,6 +496,7 @@ def write_item_report(out: Path, doc: dict[str, Any]) -> Path:
     header = ["pose", "file", "vertices", "faces"]
     if doc["kind"] == "model":
         header.append("Shape-DNA distance to reference (relative)")
+        header.append("map confidence (0–1; flagged below the threshold)")
     if orient:
         header.append("up in the pictures (rule: evidence)")
     parts += ["<h2>Inputs</h2>", _table(rows, header)]
