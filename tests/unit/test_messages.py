@@ -16,7 +16,7 @@ from spectralpose import cli
 from spectralpose.errors import InvalidMeshError, MeshQualityWarning
 from spectralpose.mesh.io import load_mesh, save_mesh
 from spectralpose.pipeline import BatchParameters, analyze_files
-from spectralpose.pose.analysis import DifferentModelWarning, analyze_poses
+from spectralpose.pose.analysis import DifferentModelWarning, MapQualityWarning, analyze_poses
 from spectralpose.samples import capsule, figure_poses, icosphere, torus
 from spectralpose.viz.orientation import detect_up
 
@@ -78,12 +78,22 @@ def test_python_api_names_loaded_meshes_by_file_stem_and_index(files) -> None:
 
     ring, ball = load_mesh(files["ring"]), load_mesh(files["ball"])
     kwargs = {"k_smooth": 10, "jobs": 1}
-    with pytest.warns(DifferentModelWarning, match=r"^ball \(meshes\[1\]\): Shape-DNA differs"):
-        analyze_poses([ring, ball], **kwargs)
-    with pytest.warns(DifferentModelWarning, match=r"^balls/b\.off: Shape-DNA differs"):
-        analyze_poses([ring, ball], names=["rings/a.off", "balls/b.off"], **kwargs)
+    # a ball is not a pose of a ring: its Shape-DNA differs and its map is flagged, both warnings
+    # naming it
+    for names, label in (
+        (None, r"ball \(meshes\[1\]\)"),
+        (["rings/a.off", "balls/b.off"], r"balls/b\.off"),
+    ):
+        with (
+            pytest.warns(MapQualityWarning, match=rf"^{label}: its map to the reference"),
+            pytest.warns(DifferentModelWarning, match=rf"^{label}: Shape-DNA differs"),
+        ):
+            analyze_poses([ring, ball], names=names, **kwargs)
     nameless = [Mesh.from_arrays(m.vertices, m.faces) for m in (torus(24, 12), icosphere(2))]
-    with pytest.warns(DifferentModelWarning, match=r"^meshes\[1\]: Shape-DNA differs"):
+    with (
+        pytest.warns(MapQualityWarning, match=r"^meshes\[1\]: its map to the reference"),
+        pytest.warns(DifferentModelWarning, match=r"^meshes\[1\]: Shape-DNA differs"),
+    ):
         analyze_poses(nameless, **kwargs)
     with pytest.raises(ValueError, match=r"names: 1 names for 2 poses; pass one name per pose"):
         analyze_poses([ring, ball], names=["a.off"], **kwargs)
