@@ -101,7 +101,14 @@ def save_atomic(save: Callable[[Path], object], path: str | Path) -> Path:
 
 
 def savez_atomic(path: str | Path, *, compressed: bool = False, **arrays: ArrayLike) -> Path:
-    """``np.savez`` (or ``np.savez_compressed``) of ``arrays`` to ``path``, atomically."""
+    """``np.savez`` (or ``np.savez_compressed``) of ``arrays`` to ``path``, atomically.
+
+    A ``path`` whose suffix is not ``.npz`` gets it (as ``np.savez`` would name the file); the
+    path written is returned.
+    """
+    path = Path(path)
+    if path.suffix != ".npz":
+        path = path.with_suffix(".npz")
     savez = np.savez_compressed if compressed else np.savez
     # numpy's stub lets **kwds match allow_pickle: bool
     return save_atomic(lambda tmp: savez(tmp, **arrays), path)  # type: ignore[arg-type]

@@ -268,9 +268,6 @@ class PoseAnalysis:
     # --- persistence ---------------------------------------------------------------------
     def save(self, path: str | Path) -> Path:
         """Write ``.npz`` (arrays, meshes included) with parameters and timings as JSON."""
-        path = Path(path)
-        if path.suffix != ".npz":
-            path = path.with_suffix(".npz")
         arrays: dict[str, np.ndarray] = {}
         for i, m in enumerate(self.meshes):
             arrays[f"vertices_{i}"] = m.vertices
@@ -300,8 +297,7 @@ class PoseAnalysis:
             "timings": self.timings,
         }
         arrays["meta"] = np.array(json.dumps(meta, sort_keys=True))
-        savez_atomic(path, compressed=True, **arrays)
-        return path
+        return savez_atomic(path, compressed=True, **arrays)
 
     @classmethod
     def load(cls, path: str | Path) -> PoseAnalysis:

@@ -234,10 +234,7 @@ class Skeleton:
 
     def save(self, path: str | Path) -> Path:
         """Write to ``.npz`` (arrays) with ``info`` as JSON inside; no pickle."""
-        path = Path(path)
-        if path.suffix != ".npz":
-            path = path.with_suffix(".npz")
-        savez_atomic(
+        return savez_atomic(
             path,
             nodes=self.nodes,
             edges=self.edges,
@@ -248,7 +245,6 @@ class Skeleton:
             shrunk=self.shrunk,
             info=np.array(json.dumps(self.info, sort_keys=True)),
         )
-        return path
 
     @classmethod
     def load(cls, path: str | Path) -> Skeleton:

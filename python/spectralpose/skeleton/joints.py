@@ -178,10 +178,7 @@ class Joints:
         return save_polyline(path, self.positions, self.bones, comment="spectralpose joints")
 
     def save(self, path: str | Path) -> Path:
-        path = Path(path)
-        if path.suffix != ".npz":
-            path = path.with_suffix(".npz")
-        savez_atomic(
+        return savez_atomic(
             path,
             positions=self.positions,
             parent=self.parent,
@@ -190,7 +187,6 @@ class Joints:
             method=np.array(self.method),
             signal=np.array(self.signal),
         )
-        return path
 
     @classmethod
     def load(cls, path: str | Path) -> Joints:

@@ -111,10 +111,7 @@ class Spectrum:
 
     def save(self, path: str | Path) -> Path:
         """Write to ``.npz`` (arrays) with the solver record as JSON inside; no pickle."""
-        path = Path(path)
-        if path.suffix != ".npz":
-            path = path.with_suffix(".npz")
-        savez_atomic(
+        return savez_atomic(
             path,
             eigenvalues=self.eigenvalues,
             eigenvectors=self.eigenvectors,
@@ -123,7 +120,6 @@ class Spectrum:
             n_zero=np.int64(self.n_zero),
             info=np.array(json.dumps(self.info, sort_keys=True)),
         )
-        return path
 
     @classmethod
     def load(cls, path: str | Path) -> Spectrum:
