@@ -11,6 +11,7 @@ __all__ = [
     "MeshFileError",
     "MeshQualityWarning",
     "RigError",
+    "SkeletonMatchError",
     "SpectralPoseError",
     "SpectralPoseWarning",
     "SpectrumWarning",
@@ -35,6 +36,25 @@ class MeshFileError(InvalidMeshError):
 class RigError(SpectralPoseError, ValueError):
     """A rig cannot be built, posed or written from what was given (a skeleton with a cycle,
     an analysis without articulation, a pose of another rig or model, non-finite rotations)."""
+
+
+class SkeletonMatchError(RigError):
+    """Two rigs' skeletons are too different to carry poses between them (a hand and a horse).
+
+    ``unmatched_source`` / ``unmatched_target`` hold the indices of the limbs (chains) that
+    found no counterpart; the message names their joints.
+    """
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        unmatched_source: tuple[int, ...] = (),
+        unmatched_target: tuple[int, ...] = (),
+    ) -> None:
+        super().__init__(message)
+        self.unmatched_source = tuple(unmatched_source)
+        self.unmatched_target = tuple(unmatched_target)
 
 
 class ConvergenceError(SpectralPoseError, RuntimeError):

@@ -41,6 +41,7 @@ from .mesh.gate import Mesh, topology_numpy
 __all__ = [
     "ArticulatedFigure",
     "FigureKind",
+    "FigureProportions",
     "articulated_figure",
     "capsule",
     "double_torus",
@@ -807,6 +808,91 @@ def _humanoid() -> tuple[_Bone, ...]:
     return tuple(bones)
 
 
+@dataclass(frozen=True)
+class FigureProportions:
+    """Proportions of an articulated figure relative to its standard build (all 1: today's
+    figure), for two characters of one kind that differ in shape but share their joints.
+
+    Each factor scales the bones of one group along their own axis (a leg gets longer, not
+    thicker), ``girth`` scales every radius and every offset across a bone's axis (a stockier
+    body with its legs further apart). A child bone stays attached to the same point of its
+    parent, so the same joint rotations (:func:`articulated_figure`'s ``pose``) give the same
+    pose on both figures: the ground truth of a pose transfer.
+
+    Attributes
+    ----------
+    body : float, default 1
+        Length of the trunk (``spine``).
+    neck : float, default 1
+        Length of the neck and head.
+    limbs : float, default 1
+        Length of the legs (and the humanoid's arms).
+    tail : float, default 1
+        Length of the quadruped's tail (no effect on the humanoid).
+    girth : float, default 1
+        Thickness of every part.
+    """
+
+    body: float = 1.0
+    neck: float = 1.0
+    limbs: float = 1.0
+    tail: float = 1.0
+    girth: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("body", "neck", "limbs", "tail", "girth"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)):
+                raise ValueError(f"proportions.{name}: expected a number (got {value!r})")
+            if not np.isfinite(value) or not 0.5 <= value <= 2.0:
+                raise ValueError(
+                    f"proportions.{name}: expected a factor in [0.5, 2] (got {value!r}); "
+                    "larger changes make limbs overlap or break up on the grid"
+                )
+
+    def length_of(self, bone: str) -> float:
+        """The length factor of a bone, by its name (:func:`figure_joint_names`)."""
+        group = bone.split("_")[0]
+        if group == "spine":
+            return float(self.body)
+        if group in ("neck", "head"):
+            return float(self.neck)
+        if group == "tail":
+            return float(self.tail)
+        return float(self.limbs)
+
+
+def _proportioned(bones: tuple[_Bone, ...], prop: FigureProportions) -> tuple[_Bone, ...]:
+    """``bones`` re-proportioned: bone ``i``'s geometry moves by the affine map
+    ``x -> head'_i + A_i (x - head_i)``, ``A_i = g I + (L_i - g) u u^T`` (``u`` its rest axis,
+    ``L_i`` its length factor, ``g`` the girth); a child's head follows its parent's map."""
+    index = {bn.name: i for i, bn in enumerate(bones)}
+    g = float(prop.girth)
+    maps: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # (old head, new head, A)
+    out = []
+    for bn in bones:
+        head = np.array(bn.head, dtype=np.float64)
+        axis = np.array(bn.tail, dtype=np.float64) - head
+        u = axis / np.linalg.norm(axis)
+        a = g * np.eye(3) + (prop.length_of(bn.name) - g) * np.outer(u, u)
+        if bn.parent is None:
+            new_head = head
+        else:
+            ph, pnh, pa = maps[index[bn.parent]]
+            new_head = pnh + pa @ (head - ph)
+        maps.append((head, new_head, a))
+
+        def move(
+            x: _Vec3, head: np.ndarray = head, nh: np.ndarray = new_head, a: np.ndarray = a
+        ) -> _Vec3:
+            y = nh + a @ (np.asarray(x, dtype=np.float64) - head)
+            return (float(y[0]), float(y[1]), float(y[2]))
+
+        pieces = tuple((move(p0), move(p1), g * r0, g * r1) for p0, p1, r0, r1 in bn.pieces)
+        out.append(_Bone(bn.name, bn.parent, move(bn.head), move(bn.tail), g * bn.radius, pieces))
+    return tuple(out)
+
+
 _FIGURES: dict[str, Callable[[], tuple[_Bone, ...]]] = {
     "quadruped": _quadruped,
     "humanoid": _humanoid,
@@ -1151,6 +1237,7 @@ def articulated_figure(
     resolution: int = FIGURE_RESOLUTION,
     seed: int | None = 0,
     band: float = 2.0,
+    proportions: FigureProportions | None = None,
 ) -> ArticulatedFigure:
     """A watertight genus-0 articulated figure in a pose, meshed on its own grid.
 
@@ -1178,6 +1265,11 @@ def articulated_figure(
         Seeds the grid offset (``None``: no offset). Same arguments, same arrays.
     band : float, default 2.0
         Width of the ground-truth articulated band, in joint radii.
+    proportions : FigureProportions, optional
+        Another build of the same kind (longer legs, a shorter neck, a stockier body): the
+        same joints and the same ``pose`` give the same joint rotations, so two figures of
+        different proportions in one pose are a pose transfer's ground truth. Default: the
+        standard build (``None`` and ``FigureProportions()`` give identical arrays).
 
     Returns
     -------
@@ -1190,6 +1282,13 @@ def articulated_figure(
         so extreme) that the mesh is not one closed genus-0 surface.
     """
     bones = _bones(kind)
+    if proportions is not None:
+        if not isinstance(proportions, FigureProportions):
+            raise ValueError(
+                f"proportions: expected a FigureProportions (got {type(proportions).__name__})"
+            )
+        if proportions != FigureProportions():
+            bones = _proportioned(bones, proportions)
     res = _positive_int(resolution, "resolution", 16)
     width = _positive_float(band, "band")
     names = tuple(bn.name for bn in bones)
@@ -1255,6 +1354,7 @@ def figure_poses(
     seed: int | None = 0,
     resolution: int = FIGURE_RESOLUTION,
     band: float = 2.0,
+    proportions: FigureProportions | None = None,
 ) -> list[ArticulatedFigure]:
     """The first ``n`` standard poses of a figure (pose 0 is the rest pose), each meshed anew.
 
@@ -1265,7 +1365,7 @@ def figure_poses(
     ----------
     n : int, default 4
         Number of poses, 1 to ``len(figure_pose_names(kind))`` (5).
-    kind, seed, resolution, band
+    kind, seed, resolution, band, proportions
         As in :func:`articulated_figure`.
 
     Returns
@@ -1286,6 +1386,7 @@ def figure_poses(
             resolution=resolution,
             seed=None if seed is None else seed + i,
             band=band,
+            proportions=proportions,
         )
         for i in range(count)
     ]

@@ -7,17 +7,29 @@ from .bvh import save_bvh
 from .fit import fit_pose, pose_targets
 from .gltf import read_glb, save_gltf
 from .model import Pose, Rig
+from .transfer import (
+    SkeletonMatch,
+    match_skeletons,
+    retarget_rig,
+    transfer_animation,
+    transfer_pose,
+)
 
 __all__ = [
     "Animation",
     "Pose",
     "Rig",
+    "SkeletonMatch",
     "build_rig",
     "build_rig_from_mesh",
     "fit_pose",
     "interpolate",
+    "match_skeletons",
     "pose_targets",
     "read_glb",
+    "retarget_rig",
     "save_bvh",
     "save_gltf",
+    "transfer_animation",
+    "transfer_pose",
 ]

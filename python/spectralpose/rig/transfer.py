@@ -1,0 +1,848 @@
+"""Pose and motion transfer between similar characters, with no hand-placed markers (paper
+Section 7.3: "a graph or skeleton matching algorithm can find the correspondence between two
+similar skeletons; after that, a pose driven by a skeleton can be transformed").
+
+1. **Chains.** Each rig's joint tree is cut into chains: maximal runs of joints where every
+   joint but the last has exactly one child. Chains ending in a joint without children are
+   *limbs* (legs, arms, the neck and head, a tail); the others are the *trunk*.
+2. **Canonical frame.** Every rig's rest mesh is centred on its centroid, divided by the square
+   root of its area (units cancel) and turned into its principal axes (a proper frame). Each
+   chain is described by five points at equal arc-length steps along its rest polyline.
+3. **Matching** (:func:`match_skeletons`). For each of the 24 proper rotations that permute and
+   flip the target's principal axes onto the source's, the chains are paired by an optimal
+   assignment (:func:`scipy.optimize.linear_sum_assignment`) of the mean distance between their
+   sample points; the best rotation is refined by a rigid least-squares fit of the matched
+   samples and the assignment redone (a few rounds). A pair is refused — the chains stay
+   unmatched — when its distance exceeds :data:`MATCH_TOLERANCE` times the chains' length: a
+   limb further from its counterpart than half its own length is not the same limb. Since the
+   frames are proper rotations (a mirror is never allowed), left and right cannot swap without
+   front and back swapping too, which the head, the tail and the leg positions rule out.
+4. **Transfer** (:func:`transfer_pose`). A bone's pose is carried as its *world rotation
+   relative to its rest*, which does not depend on bone lengths: the target bone covering
+   arc-length fractions ``[a, b]`` of its chain takes the world rotation of the source bone at
+   the same fraction of the matched chain, turned by the least rotation that carries the source
+   chain's rest chord between those fractions onto its posed chord (so a target bone spanning
+   several source bones — a leg without a knee — points where the source's leg points), and
+   conjugated into the target's frame. This is what deformation transfer (Sumner & Popović
+   2004) does per triangle. Unmatched target joints keep their rest rotation relative to their
+   parent. The root's motion is scaled by the ratio of the characters' sizes.
+5. **Joints the target lacks** (:func:`retarget_rig`): a target built from one mesh has no
+   knees or elbows (:func:`~spectralpose.rig.build_rig_from_mesh` only finds branch points and
+   ends); the source's joints are copied onto the matched target chains at the same arc-length
+   fractions, and the target's bone-heat weights recomputed.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sps
+from scipy.optimize import linear_sum_assignment
+
+from ..errors import RigError, SkeletonMatchError
+from . import _quat
+from .animation import Animation
+from .model import Pose, Rig, _readonly, dominant_joint
+from .weights import heat_weights
+
+__all__ = [
+    "MATCH_TOLERANCE",
+    "SkeletonMatch",
+    "match_skeletons",
+    "retarget_rig",
+    "transfer_animation",
+    "transfer_pose",
+]
+
+#: A chain pair is refused when the mean distance between their samples (in each rest mesh's
+#: canonical frame, units of the square root of its area) exceeds this fraction of the
+#: chains' mean length: a limb more than half its own length away from its counterpart is
+#: another limb. Not tuned on any model.
+MATCH_TOLERANCE = 0.5
+
+#: Sample points per chain (equal arc-length steps, both ends included).
+N_SAMPLES = 5
+
+#: Rounds of (rigid fit of the matched samples, re-assignment) after the best axis permutation.
+REFINE_ROUNDS = 4
+
+#: A source joint is copied onto a target chain (:func:`retarget_rig`) unless a target joint
+#: already lies within this arc-length fraction of the chain (it is that joint).
+RETARGET_MERGE = 0.08
+
+
+# --------------------------------------------------------------------------------------------
+# chains and frames
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Chains:
+    chains: tuple[tuple[int, ...], ...]
+    limb: np.ndarray  # (C,) bool
+    chord: np.ndarray  # (C, 2, 3) rest start and end of each chain's chord
+    bounds: tuple[np.ndarray, ...]  # per chain (k+2,): 0, the k joints' head fractions, 1
+    seg_joint: tuple[np.ndarray, ...]  # per chain (k+1,): joint of each segment (0: parent)
+    length: np.ndarray  # (C,) chord length
+
+
+#: Rest vertices whose skin weights are averaged to move a point inside a limb (a ring of
+#: the limb's surface around it at the meshes' usual resolution).
+SKIN_NEIGHBOURS = 16
+
+#: Points along a target bone whose source motion gives the bone's rotation.
+BONE_SAMPLES = 5
+
+#: Limbs are at least four times as long as they are thick (a pivot further off the limb's
+#: line than this fraction of its length lies outside it).
+LIMB_RADIUS = 0.25
+
+#: A limb's chord is extended to its parent bone's axis unless the two lines are closer to
+#: parallel than this (sine of the angle between them): their meeting point is then unstable.
+EXTEND_MIN_SINE = 0.5
+
+
+def _chains(rig: Rig) -> _Chains:
+    """The rig's chains: maximal runs of joints where each joint but the last has exactly one
+    child. A chain whose last joint has no children is a limb (run from the root outwards);
+    so is the root bone itself when every other bone hangs from its head (a rig's root bone
+    may be a leg). The others are trunk.
+
+    A limb is parametrized along its chord from where its line meets its parent bone (a rig
+    from poses has its hip pivot below the trunk, one from a single mesh at the skeleton's
+    branch point: both chords then start at the trunk) to its end. Interior pivots are
+    projected on the chord (pivots the poses moved off the limb's axis, where a joint hardly
+    turns, still get a sensible place); fractions are non-decreasing."""
+    nj = rig.n_joints
+    heads, tails = rig.joint_positions, rig.bone_tails
+    children: list[list[int]] = [[] for _ in range(nj)]
+    for j, p in enumerate(rig.parents):
+        if p >= 0:
+            children[int(p)].append(j)
+    out: list[tuple[int, ...]] = []
+    stack = [0]
+    while stack:
+        chain = [stack.pop()]
+        while len(children[chain[-1]]) == 1:
+            chain.append(children[chain[-1]][0])
+        out.append(tuple(chain))
+        stack.extend(reversed(children[chain[-1]]))
+    root_is_leaf = bool(children[0]) and all(
+        np.linalg.norm(heads[c] - heads[0]) < np.linalg.norm(heads[c] - tails[0])
+        for c in children[0]
+    )
+    limb = np.array([not children[c[-1]] or (c == (0,) and root_is_leaf) for c in out])
+    chords, bounds, seg_joint, length = [], [], [], []
+    for c, is_limb in zip(out, limb, strict=True):
+        a, b = heads[c[0]], tails[c[-1]]
+        parent = int(rig.parents[c[0]])
+        anchor = parent if parent >= 0 else c[0]
+        if is_limb and parent >= 0:
+            a = _meet(b, a, heads[parent], tails[parent])
+        chord = b - a
+        total = float(np.linalg.norm(chord))
+        if total > 0:
+            f = np.clip((heads[list(c)] - a) @ chord / total**2, 0.0, 1.0)
+            f = np.maximum.accumulate(f)
+        else:
+            f = np.linspace(0, 1, len(c) + 1)[:-1]
+        chords.append(np.stack([a, b]))
+        bounds.append(np.concatenate([[0.0], f, [1.0]]))
+        seg_joint.append(np.array([anchor, *c], dtype=np.int64))
+        length.append(total)
+    return _Chains(
+        tuple(out), limb, np.array(chords), tuple(bounds), tuple(seg_joint), np.array(length)
+    )
+
+
+def _meet(tip: np.ndarray, start: np.ndarray, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
+    """The point of the line ``tip -> start``, extended beyond ``start``, nearest the parent
+    bone's segment ``p0 -> p1``; ``start`` itself when the line runs near parallel to the
+    segment (:data:`EXTEND_MIN_SINE`) or the point lies back towards the tip. The extension
+    is capped at half the chain's length (a parent bone far off the limb's line, such as a
+    trunk the limb hangs from by its other end, must not drag the chain's start away)."""
+    u = start - tip
+    nu = float(np.linalg.norm(u))
+    if nu < 1e-12:
+        return start
+    u = u / nu
+    v = p1 - p0
+    nv = float(np.linalg.norm(v))
+    if nv > 1e-12 and float(np.linalg.norm(np.cross(u, v / nv))) < EXTEND_MIN_SINE:
+        return start
+    seg = p0 + np.linspace(0.0, 1.0, 21)[:, None] * v[None]  # the segment, sampled
+    t = (seg - tip) @ u  # feet of the samples on the line, from the tip
+    d = np.linalg.norm(tip + t[:, None] * u - seg, axis=1)
+    k = int(np.argmin(d))
+    t_best = min(float(t[k]), 1.5 * nu)
+    return tip + t_best * u if t_best > nu else start
+
+
+def _along(chord: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """Points at fractions ``f`` along a chain's chord (2, 3): (len(f), 3)."""
+    return chord[0] + np.asarray(f)[:, None] * (chord[1] - chord[0])[None]
+
+
+def _segment_at(bounds: np.ndarray, f: float) -> int:
+    """Index of the chain segment that contains fraction ``f``."""
+    return int(np.clip(np.searchsorted(bounds, f, side="right") - 1, 0, len(bounds) - 2))
+
+
+@dataclass(frozen=True)
+class _Frame:
+    centre: np.ndarray  # (3,)
+    size: float  # sqrt(area)
+    axes: np.ndarray  # (3, 3) rows: principal axes, det +1
+
+    def to_canonical(self, x: np.ndarray) -> np.ndarray:
+        return (x - self.centre) @ self.axes.T / self.size
+
+
+def _frame(rig: Rig) -> _Frame:
+    v, f = rig.rest_vertices, rig.faces
+    area_f = 0.5 * np.linalg.norm(
+        np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1
+    )
+    area = float(area_f.sum())
+    centroids = v[f].mean(axis=1)
+    centre = (area_f @ centroids) / area
+    d = centroids - centre
+    cov = (d * area_f[:, None]).T @ d / area
+    _, vec = np.linalg.eigh(cov)
+    axes = vec[:, ::-1].T.copy()
+    if np.linalg.det(axes) < 0:
+        axes[2] *= -1
+    return _Frame(centre, float(np.sqrt(area)), axes)
+
+
+def _proper_permutations() -> list[np.ndarray]:
+    out = []
+    for perm in itertools.permutations(range(3)):
+        for signs in itertools.product((1.0, -1.0), repeat=3):
+            m = np.zeros((3, 3))
+            m[np.arange(3), perm] = signs
+            if np.linalg.det(m) > 0:
+                out.append(m)
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# matching
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class SkeletonMatch:
+    """Which joints and limbs of two rigs correspond. Build it with :func:`match_skeletons`.
+
+    Attributes
+    ----------
+    source_names, target_names : tuple of str
+        The two rigs' joint names.
+    chain_pairs : (C, 2) int64 ndarray
+        Matched chains ``(source chain, target chain)`` (chains: :attr:`source_chains`,
+        :attr:`target_chains`).
+    reversed : (C,) bool ndarray
+        The target chain runs the other way along its counterpart (a trunk rooted at the
+        other end).
+    chain_costs : (C,) float64 ndarray
+        Each pair's mean sample distance divided by the chains' mean length (refused above
+        :data:`MATCH_TOLERANCE`).
+    source_chains, target_chains : tuple of tuple of int
+        Each rig's chains (joint indices from the root outwards).
+    source_limb, target_limb : (C_s,), (C_t,) bool ndarray
+        Whether each chain is a limb (ends in a joint without children) or trunk.
+    pairs : (K, 2) int64 ndarray
+        ``(source joint, target joint)``: the source joint covering the middle of every target
+        joint on a matched chain.
+    rotation : (3, 3) float64 ndarray
+        Proper rotation carrying target world directions onto source world directions (rest
+        poses).
+    point_map : (3, 4) float64 ndarray
+        ``[A | b]``: the similarity ``x_s = A x_t + b`` that carries target rest points onto
+        the source's (the aligned canonical frames).
+    scale : float
+        Target size over source size (square roots of the rest areas).
+    score : float
+        In [0, 1]: 1 when every chain of both rigs is matched with no distance, lower with
+        unmatched chains (weighted by length) and distances.
+    """
+
+    source_names: tuple[str, ...]
+    target_names: tuple[str, ...]
+    chain_pairs: np.ndarray
+    reversed: np.ndarray
+    chain_costs: np.ndarray
+    source_chains: tuple[tuple[int, ...], ...]
+    target_chains: tuple[tuple[int, ...], ...]
+    source_limb: np.ndarray
+    target_limb: np.ndarray
+    pairs: np.ndarray
+    rotation: np.ndarray
+    point_map: np.ndarray
+    scale: float
+    score: float
+
+    @property
+    def unmatched_source(self) -> tuple[str, ...]:
+        """Source joints neither on a matched chain nor paired with a target trunk joint."""
+        used = set(self.pairs[:, 0].tolist())
+        for c in self.chain_pairs[:, 0]:
+            used.update(self.source_chains[int(c)])
+        return tuple(n for j, n in enumerate(self.source_names) if j not in used)
+
+    @property
+    def unmatched_target(self) -> tuple[str, ...]:
+        """Target joints with no counterpart (they keep their rest rotation)."""
+        used = set(self.pairs[:, 1].tolist())
+        return tuple(n for j, n in enumerate(self.target_names) if j not in used)
+
+    @property
+    def unmatched_limbs(self) -> tuple[tuple[str, ...], tuple[str, ...]]:
+        """Source and target limbs (joint names joined by ``-``) left without a counterpart."""
+        out = []
+        for col, chains, limb, names in (
+            (0, self.source_chains, self.source_limb, self.source_names),
+            (1, self.target_chains, self.target_limb, self.target_names),
+        ):
+            used = set(self.chain_pairs[:, col].tolist())
+            out.append(
+                tuple(
+                    "-".join(names[j] for j in ch)
+                    for c, ch in enumerate(chains)
+                    if limb[c] and c not in used
+                )
+            )
+        return out[0], out[1]
+
+    def target_of(self, source_joint: int) -> np.ndarray:
+        """Target joints whose counterpart is ``source_joint`` (int64 array)."""
+        return self.pairs[self.pairs[:, 0] == int(source_joint), 1]
+
+
+def _samples(ch: _Chains, frame: _Frame) -> np.ndarray:
+    f = np.linspace(0.0, 1.0, N_SAMPLES)
+    return np.stack([frame.to_canonical(_along(c, f)) for c in ch.chord])  # (C, S, 3)
+
+
+def _assign(
+    s_smp: np.ndarray,
+    t_smp: np.ndarray,
+    s_ch: _Chains,
+    t_ch: _Chains,
+    s_len: np.ndarray,
+    t_len: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """Optimal chain pairs under the current alignment: (pairs (C, 2), reversed, costs, total)."""
+    fwd = np.linalg.norm(s_smp[:, None] - t_smp[None], axis=3).mean(axis=2)
+    back = np.linalg.norm(s_smp[:, None] - t_smp[None, :, ::-1], axis=3).mean(axis=2)
+    # a limb hangs from its attachment: never reversed
+    back[s_ch.limb[:, None] | t_ch.limb[None, :]] = np.inf
+    rev = back < fwd
+    dist = np.minimum(fwd, back)
+    scale = 0.5 * (s_len[:, None] + t_len[None, :])
+    rel = dist / np.maximum(scale, 1e-12)
+    same_kind = s_ch.limb[:, None] == t_ch.limb[None, :]
+    # refused pairs cost the tolerance (as if left unmatched), so the assignment never prefers
+    # a bad pair to leaving both chains out
+    cost = np.where(same_kind & (rel <= MATCH_TOLERANCE), rel, MATCH_TOLERANCE)
+    weight = scale  # longer chains count more
+    r, c = linear_sum_assignment(cost * weight)
+    keep = same_kind[r, c] & (rel[r, c] <= MATCH_TOLERANCE)
+    r, c = r[keep], c[keep]
+    matched_len = float((rel[r, c] * scale[r, c]).sum())
+    total = (
+        matched_len
+        + MATCH_TOLERANCE * (float(s_len.sum() + t_len.sum()) - float((2 * scale[r, c]).sum())) / 2
+    )
+    return np.stack([r, c], axis=1).astype(np.int64), rev[r, c], rel[r, c], total
+
+
+def _kabsch_rigid(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    xm, ym = x.mean(axis=0), y.mean(axis=0)
+    r = _quat.kabsch(x - xm, y - ym, np.ones(x.shape[0]))
+    return r, ym - r @ xm
+
+
+def match_skeletons(source_rig: Rig, target_rig: Rig) -> SkeletonMatch:
+    """Corresponding limbs and joints of two rigs of similar characters (no markers).
+
+    Parameters
+    ----------
+    source_rig, target_rig : Rig
+        Any rigs (from poses, :func:`~spectralpose.rig.build_rig`, or one mesh,
+        :func:`~spectralpose.rig.build_rig_from_mesh`); rest poses in any orientation, any
+        units.
+
+    Returns
+    -------
+    SkeletonMatch
+        Chains paired as described in the module docstring; chains with no counterpart are
+        listed, not guessed (:attr:`SkeletonMatch.unmatched_source`, ``unmatched_target``).
+
+    Raises
+    ------
+    SkeletonMatchError
+        Fewer than half of either rig's limbs found a counterpart (skeletons too different:
+        a hand and a horse); the message names the unmatched limbs.
+    RigError
+        Not rigs.
+    """
+    for name, rig in (("source_rig", source_rig), ("target_rig", target_rig)):
+        if not isinstance(rig, Rig):
+            raise RigError(f"{name}: expected a Rig (got {type(rig).__name__})")
+    s_ch, t_ch = _chains(source_rig), _chains(target_rig)
+    s_fr, t_fr = _frame(source_rig), _frame(target_rig)
+    s_smp, t_smp0 = _samples(s_ch, s_fr), _samples(t_ch, t_fr)
+    s_len, t_len = s_ch.length / s_fr.size, t_ch.length / t_fr.size
+    best: tuple | None = None
+    for m in _proper_permutations():
+        res = _assign(s_smp, t_smp0 @ m.T, s_ch, t_ch, s_len, t_len)
+        if best is None or res[3] < best[1][3] - 1e-12:
+            best = (m, res, np.zeros(3))
+    assert best is not None
+    rot, res, shift = best
+    for _ in range(REFINE_ROUNDS):
+        pairs, rev = res[0], res[1]
+        if pairs.shape[0] == 0:
+            break
+        tgt = np.concatenate(
+            [t_smp0[c][::-1] if r else t_smp0[c] for (_, c), r in zip(pairs, rev, strict=True)]
+        )
+        src = np.concatenate([s_smp[s] for s, _ in pairs])
+        rot, shift = _kabsch_rigid(tgt, src)
+        new = _assign(s_smp, t_smp0 @ rot.T + shift, s_ch, t_ch, s_len, t_len)
+        if new[3] > res[3] + 1e-12:
+            break
+        res = new
+    pairs, rev, costs, total = res
+    s_limbs = np.flatnonzero(s_ch.limb)
+    t_limbs = np.flatnonzero(t_ch.limb)
+    lost_s = [int(c) for c in s_limbs if c not in set(pairs[:, 0].tolist())]
+    lost_t = [int(c) for c in t_limbs if c not in set(pairs[:, 1].tolist())]
+    if 2 * len(lost_s) > len(s_limbs) or 2 * len(lost_t) > len(t_limbs):
+
+        def names(rig: Rig, ch: _Chains, lost: list) -> str:
+            return (
+                "; ".join("-".join(rig.joint_names[j] for j in ch.chains[c]) for c in lost)
+                or "none"
+            )
+
+        raise SkeletonMatchError(
+            f"source_rig, target_rig: the skeletons are too different to match: "
+            f"{len(s_limbs) - len(lost_s)} of {len(s_limbs)} source limbs and "
+            f"{len(t_limbs) - len(lost_t)} of {len(t_limbs)} target limbs found a counterpart "
+            f"within {MATCH_TOLERANCE} of their length (unmatched source limbs: "
+            f"{names(source_rig, s_ch, lost_s)}; unmatched target limbs: "
+            f"{names(target_rig, t_ch, lost_t)}); transfer between characters of one kind "
+            "(quadruped to quadruped, human to human)",
+            unmatched_source=tuple(lost_s),
+            unmatched_target=tuple(lost_t),
+        )
+    # world rotation target -> source: d_s = F_s^T rot F_t d_t
+    q = s_fr.axes.T @ rot @ t_fr.axes
+    joint_pairs = []
+    for (cs, ct), r in zip(pairs, rev, strict=True):
+        tf = t_ch.bounds[ct]
+        for k, tj in enumerate(t_ch.chains[ct]):
+            mid = 0.5 * (tf[k + 1] + tf[k + 2])
+            seg = _segment_at(s_ch.bounds[cs], 1 - mid if r else mid)
+            joint_pairs.append((int(s_ch.seg_joint[cs][seg]), tj))
+    # trunk joints: each to the source bone nearest its middle in the aligned frames (the
+    # trunk's bones are split differently by different skeletons; transfer_pose moves them
+    # with the source's material at the mapped place, this pair is what a report shows)
+    on_chain = {tj for _, tj in joint_pairs}
+    s_on_limb = {j for c, ch in enumerate(s_ch.chains) if s_ch.limb[c] for j in ch}
+    t_on_limb = {j for c, ch in enumerate(t_ch.chains) if t_ch.limb[c] for j in ch}
+    s_trunk = [j for j in range(source_rig.n_joints) if j not in s_on_limb]
+    # target world point -> source world point (rest poses)
+    a_map = (s_fr.size / t_fr.size) * (s_fr.axes.T @ rot @ t_fr.axes)
+    b_map = s_fr.centre + s_fr.size * (s_fr.axes.T @ shift) - a_map @ t_fr.centre
+    if s_trunk:
+        s_heads = source_rig.joint_positions[s_trunk]
+        s_tails = source_rig.bone_tails[s_trunk]
+        t_mid = (0.5 * (target_rig.joint_positions + target_rig.bone_tails)) @ a_map.T + b_map
+        for tj in range(target_rig.n_joints):
+            if tj in on_chain or tj in t_on_limb:
+                continue
+            d = _point_segment(t_mid[tj], s_heads, s_tails)
+            joint_pairs.append((s_trunk[int(np.argmin(d))], tj))
+    total_len = float(s_len.sum() + t_len.sum())
+    score = float(np.clip(1 - total / (MATCH_TOLERANCE * total_len / 2), 0, 1))
+    return SkeletonMatch(
+        source_names=source_rig.joint_names,
+        target_names=target_rig.joint_names,
+        chain_pairs=_readonly(pairs),
+        reversed=_readonly(rev.astype(bool)),
+        chain_costs=_readonly(costs),
+        source_chains=s_ch.chains,
+        target_chains=t_ch.chains,
+        source_limb=_readonly(s_ch.limb),
+        target_limb=_readonly(t_ch.limb),
+        pairs=_readonly(np.array(joint_pairs, dtype=np.int64).reshape(-1, 2)),
+        rotation=_readonly(q),
+        point_map=_readonly(np.concatenate([a_map, b_map[:, None]], axis=1)),
+        scale=t_fr.size / s_fr.size,
+        score=score,
+    )
+
+
+def _point_segment(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance from point ``x`` (3,) to segments ``a -> b`` (k, 3)."""
+    ab = b - a
+    t = np.clip(
+        np.einsum("ka,ka->k", x - a, ab) / np.maximum(np.einsum("ka,ka->k", ab, ab), 1e-300), 0, 1
+    )
+    return np.linalg.norm(a + t[:, None] * ab - x, axis=1)
+
+
+def _check_match(match: object, source_rig: Rig, target_rig: Rig) -> SkeletonMatch:
+    if match is None:
+        return match_skeletons(source_rig, target_rig)
+    if not isinstance(match, SkeletonMatch):
+        raise RigError(f"match: expected a SkeletonMatch (got {type(match).__name__})")
+    if match.source_names != source_rig.joint_names or match.target_names != target_rig.joint_names:
+        raise RigError(
+            "match: made for other rigs (joint names differ); pass "
+            "match_skeletons(source_rig, target_rig) or None"
+        )
+    return match
+
+
+# --------------------------------------------------------------------------------------------
+# transfer
+# --------------------------------------------------------------------------------------------
+
+
+def _swing(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Least rotation taking direction ``a`` to direction ``b`` (3, 3)."""
+    na, nb = np.linalg.norm(a), np.linalg.norm(b)
+    if na < 1e-12 or nb < 1e-12:
+        return np.eye(3)
+    a, b = a / na, b / nb
+    v = np.cross(a, b)
+    c = float(a @ b)
+    if c < -1 + 1e-9:  # opposite: turn about any perpendicular
+        p = np.cross(a, np.eye(3)[np.argmin(np.abs(a))])
+        return _quat.rotvec_to_matrix(np.pi * p / np.linalg.norm(p))
+    k = _quat.skew(v)
+    return np.eye(3) + k + k @ k / (1 + c)
+
+
+class _Plan:
+    """What :func:`transfer_pose` needs per target joint, computed once per pair of rigs: the
+    source rest points under the target bone (:data:`BONE_SAMPLES` along it, from its head
+    to its tail) and their skin weights."""
+
+    def __init__(self, source_rig: Rig, target_rig: Rig, match: SkeletonMatch) -> None:
+        from scipy.spatial import cKDTree
+
+        s_ch, t_ch = _chains(source_rig), _chains(target_rig)
+        nt = target_rig.n_joints
+        ends: list[np.ndarray | None] = [None] * nt  # (2, 3) source rest points
+        for (cs, ct), r in zip(match.chain_pairs, match.reversed, strict=True):
+            tf = t_ch.bounds[ct]
+            for k, tj in enumerate(t_ch.chains[ct]):
+                a, b = tf[k + 1], tf[k + 2]
+                if r:
+                    a, b = 1 - a, 1 - b
+                ends[tj] = _along(s_ch.chord[cs], np.array([a, b]))
+        t_limb = {j for c, ch in enumerate(t_ch.chains) if t_ch.limb[c] for j in ch}
+        pm = np.asarray(match.point_map)
+        for tj in range(nt):
+            if ends[tj] is None and tj not in t_limb:  # trunk: through the aligned frames
+                x = np.stack([target_rig.joint_positions[tj], target_rig.bone_tails[tj]])
+                ends[tj] = x @ pm[:, :3].T + pm[:, 3]
+        self.matched = np.array([e is not None for e in ends])
+        u = np.linspace(0.0, 1.0, BONE_SAMPLES)
+        pts = np.zeros((nt, BONE_SAMPLES, 3))
+        for tj in np.flatnonzero(self.matched):
+            e = ends[tj]
+            assert e is not None
+            pts[tj] = e[0] + u[:, None] * (e[1] - e[0])
+        self.points = pts  # (Jt, S, 3)
+        tree = cKDTree(source_rig.rest_vertices)
+        k = min(SKIN_NEIGHBOURS, source_rig.n_vertices)
+        _, idx = tree.query(pts.reshape(-1, 3), k=k)
+        idx = np.asarray(idx).reshape(-1, k)
+        w = source_rig.weights
+        # the mean weights of each point's nearest vertices: the material around a point of a
+        # limb's axis moves as the limb does, whatever the rig's pivots
+        mean = (
+            (
+                sps.csr_matrix(
+                    (
+                        np.full(idx.size, 1.0 / k),
+                        (np.repeat(np.arange(idx.shape[0]), k), idx.ravel()),
+                    ),
+                    shape=(idx.shape[0], source_rig.n_vertices),
+                )
+                @ w
+            )
+            .toarray()
+            .reshape(nt, BONE_SAMPLES, -1)
+        )
+        self.weights = mean  # (Jt, S, Js)
+        self.q = np.asarray(match.rotation)
+        self.scale = float(match.scale)
+        self.target_parents = np.asarray(target_rig.parents)
+
+
+def transfer_pose(
+    source_rig: Rig, pose_s: Pose, target_rig: Rig, match: SkeletonMatch | None = None
+) -> Pose:
+    """``pose_s`` of ``source_rig`` carried onto ``target_rig``.
+
+    Parameters
+    ----------
+    source_rig : Rig
+    pose_s : Pose
+        A pose of ``source_rig`` (e.g. :meth:`Rig.fit_pose`).
+    target_rig : Rig
+        The other character (for one with no knees or elbows, :func:`retarget_rig` first).
+    match : SkeletonMatch, optional
+        Default: :func:`match_skeletons` of the two rigs (pass it to transfer many poses).
+
+    Returns
+    -------
+    Pose
+        A pose of ``target_rig``: every matched bone turned, relative to its rest, as the
+        source bone at the same place of the matched chain (module docstring); unmatched joints
+        keep their rest rotation relative to their parent; the root's translation is the
+        source's at the corresponding point, scaled by the size ratio.
+    """
+    m = _check_match(match, source_rig, target_rig)
+    return _transfer_many(source_rig, [pose_s], target_rig, _Plan(source_rig, target_rig, m))[0]
+
+
+def _transfer_many(
+    source_rig: Rig, poses: Sequence[Pose], target_rig: Rig, plan: _Plan
+) -> list[Pose]:
+    out = []
+    q = plan.q
+    nt = target_rig.n_joints
+    on = np.flatnonzero(plan.matched)
+    wts = plan.weights[on]  # (K, S, Js)
+    pts = plan.points[on]  # (K, S, 3)
+    for pose in poses:
+        rw, tr = source_rig.skinning_transforms(pose)  # (Js, 3, 3), (Js, 3)
+        # each sample's blended skinning transform, then the bone's: rotation = polar part of
+        # the blended linear parts, turned so the bone's rest chord lands on its posed chord
+        lin = np.einsum("ksj,jab->ksab", wts, rw)
+        moved = np.einsum("ksab,ksb->ksa", lin, pts) + np.einsum("ksj,ja->ksa", wts, tr)
+        rot = _quat.kabsch_batch(np.swapaxes(lin.sum(axis=1), -1, -2))  # polar factor
+        world = np.broadcast_to(np.eye(3), (nt, 3, 3)).copy()
+        for i, jt in enumerate(on.tolist()):
+            chord0 = pts[i, -1] - pts[i, 0]
+            chord1 = moved[i, -1] - moved[i, 0]
+            w = _swing(rot[i] @ chord0, chord1) @ rot[i]
+            world[jt] = q.T @ w @ q
+        local = np.empty((nt, 3, 3))
+        for tj in range(nt):
+            p = int(plan.target_parents[tj])
+            if not plan.matched[tj]:
+                world[tj] = np.eye(3) if p < 0 else world[p]
+                local[tj] = np.eye(3)
+            else:
+                local[tj] = world[tj] if p < 0 else world[p].T @ world[tj]
+        if plan.matched[0]:
+            i0 = int(np.flatnonzero(on == 0)[0])
+            disp = moved[i0, 0] - pts[i0, 0]  # the source material under the target root
+        else:
+            disp = np.asarray(pose.translation)
+        trans = plan.scale * (q.T @ disp)
+        out.append(Pose(_quat.from_matrix(local), trans, target_rig.joint_names))
+    return out
+
+
+def transfer_animation(
+    source_rig: Rig, anim_s: Animation, target_rig: Rig, match: SkeletonMatch | None = None
+) -> Animation:
+    """Every frame of ``anim_s`` carried onto ``target_rig`` (:func:`transfer_pose`).
+
+    Returns
+    -------
+    Animation
+        Same times and frame rate, the target's joints, quaternion signs continuous.
+    """
+    if not isinstance(anim_s, Animation):
+        raise RigError(f"anim_s: expected an Animation (got {type(anim_s).__name__})")
+    if anim_s.joint_names != source_rig.joint_names:
+        raise RigError(
+            "anim_s: an animation of another rig (joint names differ); pass one of source_rig"
+        )
+    m = _check_match(match, source_rig, target_rig)
+    plan = _Plan(source_rig, target_rig, m)
+    poses = _transfer_many(
+        source_rig, [anim_s.pose(f) for f in range(anim_s.n_frames)], target_rig, plan
+    )
+    rot = np.stack([p.rotations for p in poses])
+    for f in range(1, rot.shape[0]):
+        flip = np.sum(rot[f] * rot[f - 1], axis=1) < 0
+        rot[f, flip] *= -1
+    return Animation(
+        _readonly(anim_s.times),
+        _readonly(rot),
+        _readonly(np.stack([p.translation for p in poses])),
+        target_rig.joint_names,
+        anim_s.fps,
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# joints the target lacks
+# --------------------------------------------------------------------------------------------
+
+
+def retarget_rig(source_rig: Rig, target_rig: Rig, *, max_influences: int = 4) -> Rig:
+    """``target_rig`` with its limbs re-jointed like the source's: the same number of joints
+    per limb, pivots where the source has them (a target rigged from one mesh has no knees or
+    elbows, and its limbs start at the skeleton's branch points, not at the hips), bone-heat
+    weights recomputed.
+
+    Both rigs' limbs are first located on skeletons built the same way: the source's rest
+    mesh is rigged like the target (:func:`~spectralpose.rig.build_rig_from_mesh`), so a limb
+    runs from a branch point to its end on both. Every source pivot is carried into the
+    target by the similarity of the matched limbs' chords (their ends, and across the chord
+    by the size ratio and the matched frames' rotation).
+
+    Parameters
+    ----------
+    source_rig, target_rig : Rig
+    max_influences : int, default 4
+
+    Returns
+    -------
+    Rig
+        A new rig (``method`` "heat", ``info["retargeted_limbs"]`` the limbs re-jointed); its
+        trunk joints are the target's. Match it with :func:`match_skeletons` to transfer.
+
+    Raises
+    ------
+    SkeletonMatchError
+        The skeletons are too different (:func:`match_skeletons`).
+    """
+    from ..mesh import Mesh
+    from .build import build_rig_from_mesh
+
+    for name, rig in (("source_rig", source_rig), ("target_rig", target_rig)):
+        if not isinstance(rig, Rig):
+            raise RigError(f"{name}: expected a Rig (got {type(rig).__name__})")
+    s0 = build_rig_from_mesh(
+        Mesh.from_arrays(source_rig.rest_vertices, source_rig.faces, name="source rest"),
+        max_influences=max_influences,
+    )
+    m_ss = match_skeletons(source_rig, s0)
+    m_st = match_skeletons(s0, target_rig)
+    s_ch, z_ch, t_ch = _chains(source_rig), _chains(s0), _chains(target_rig)
+    to_z = {
+        int(a): (int(b), bool(r)) for (a, b), r in zip(m_ss.chain_pairs, m_ss.reversed, strict=True)
+    }
+    to_t = {
+        int(a): (int(b), bool(r)) for (a, b), r in zip(m_st.chain_pairs, m_st.reversed, strict=True)
+    }
+    q = np.asarray(m_st.rotation).T  # source world -> target world directions
+    scale = float(m_st.scale)
+    new_chains: dict[int, np.ndarray] = {}  # target limb chain -> (k + 1, 3) pivots + tip
+    for cs in np.flatnonzero(s_ch.limb):
+        if int(cs) not in to_z:
+            continue
+        cz, _ = to_z[int(cs)]
+        if cz not in to_t or not t_ch.limb[to_t[cz][0]]:
+            continue
+        ct, _ = to_t[cz]
+        chain_t = t_ch.chains[ct]
+        if 0 in chain_t or any(
+            target_rig.parents[chain_t[k]] != chain_t[k - 1] for k in range(1, len(chain_t))
+        ):
+            continue  # the limb holds the root, or runs against the joint tree: keep it
+        za, zb = z_ch.chord[cz]
+        ta, tb = t_ch.chord[ct]
+        rot = _swing(q @ (zb - za), tb - ta) @ q
+        zlen = float(np.linalg.norm(zb - za))
+        tlen = float(np.linalg.norm(tb - ta))
+        if zlen < 1e-12 or tlen < 1e-12:
+            continue
+        axis_z = (zb - za) / zlen
+        piv = source_rig.joint_positions[list(s_ch.chains[cs])]
+        f = (piv - za) @ axis_z / zlen  # along the chord, in chord lengths
+        perp = (piv - za) - np.outer(f * zlen, axis_z)
+        # a pivot lies inside its limb, at most LIMB_RADIUS of the limb's length off its line
+        # (pivots the poses placed further off belong to joints that hardly turn)
+        off = np.linalg.norm(perp, axis=1, keepdims=True)
+        perp *= np.minimum(1.0, LIMB_RADIUS * zlen / np.maximum(off, 1e-300))
+        mapped = ta + np.outer(f, tb - ta) + scale * perp @ rot.T
+        new_chains[int(ct)] = np.vstack([mapped, tb[None]])
+    if not new_chains:
+        return target_rig
+    # the new joint tree: trunk joints of the target kept, matched limbs replaced
+    old_label = dominant_joint(target_rig.weights)
+    replaced = {j for ct in new_chains for j in t_ch.chains[ct]}
+    keep = [j for j in range(target_rig.n_joints) if j not in replaced]
+    index = {j: i for i, j in enumerate(keep)}
+    heads = [target_rig.joint_positions[j] for j in keep]
+    tails = [target_rig.bone_tails[j] for j in keep]
+    parents = [
+        index[int(target_rig.parents[j])] if target_rig.parents[j] >= 0 else -1 for j in keep
+    ]
+    names = [target_rig.joint_names[j] for j in keep]
+    label = np.full(target_rig.n_vertices, -1, dtype=np.int64)
+    for j in keep:
+        label[old_label == j] = index[j]
+    x = target_rig.rest_vertices
+    for ct, pts in new_chains.items():
+        chain = t_ch.chains[ct]
+        first_parent = int(target_rig.parents[chain[0]])
+        prev = index[first_parent] if first_parent >= 0 else -1
+        ids = []
+        for k in range(pts.shape[0] - 1):
+            heads.append(pts[k])
+            tails.append(pts[k + 1])
+            parents.append(prev)
+            names.append(f"{target_rig.joint_names[chain[-1]]}_{k}")
+            prev = len(names) - 1
+            ids.append(prev)
+        # the limb's vertices go to the nearest of its new bones
+        sel = np.flatnonzero(np.isin(old_label, chain))
+        if sel.size:
+            d = np.stack(
+                [_points_segment(x[sel], pts[k], pts[k + 1]) for k in range(len(ids))], axis=1
+            )
+            label[sel] = np.array(ids)[np.argmin(d, axis=1)]
+    par = np.array(parents)
+    order = [int(np.flatnonzero(par < 0)[0])]
+    i = 0
+    while i < len(order):
+        order.extend(int(c) for c in np.flatnonzero(par == order[i]))
+        i += 1
+    rank = np.empty(len(order), dtype=np.int64)
+    rank[order] = np.arange(len(order))
+    new_parents = np.array([rank[par[k]] if par[k] >= 0 else -1 for k in order], dtype=np.int64)
+    hd = np.array(heads)[order]
+    tl = np.array(tails)[order]
+    lab = rank[np.maximum(label, 0)]
+    w = heat_weights(x, target_rig.faces, hd, tl, lab, max_influences=max_influences)
+    info = dict(target_rig.info)
+    info["retargeted_limbs"] = len(new_chains)
+    return Rig(
+        rest_vertices=target_rig.rest_vertices,
+        faces=target_rig.faces,
+        joint_positions=_readonly(hd),
+        parents=_readonly(new_parents),
+        joint_names=tuple(names[k] for k in order),
+        bone_tails=_readonly(tl),
+        weights=w,
+        method="heat",
+        info=info,
+        analysis=None,
+    )
+
+
+def _points_segment(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distances from points ``x`` (n, 3) to the segment ``a -> b``."""
+    ab = b - a
+    t = np.clip((x - a) @ ab / max(float(ab @ ab), 1e-300), 0.0, 1.0)
+    return np.linalg.norm(a + t[:, None] * ab - x, axis=1)
