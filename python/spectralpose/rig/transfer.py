@@ -53,6 +53,7 @@ __all__ = [
     "SkeletonMatch",
     "match_skeletons",
     "retarget_rig",
+    "target_rig",
     "transfer_animation",
     "transfer_pose",
 ]
@@ -62,6 +63,13 @@ __all__ = [
 #: chains' mean length: a limb more than half its own length away from its counterpart is
 #: another limb. Not tuned on any model.
 MATCH_TOLERANCE = 0.5
+
+#: Cost of turning a limb about its attachment onto its counterpart's direction, per radian,
+#: in the units of the sample distance (fractions of the limbs' length): a right angle costs
+#: as much as a limb displaced by 40% of its length. Limbs in one place differ only by their
+#: direction (left and right legs from one branch point), and rest postures differ (arms in a
+#: T or an A, 55 degrees apart).
+ANGLE_WEIGHT = 0.25
 
 #: Sample points per chain (equal arc-length steps, both ends included).
 N_SAMPLES = 5
@@ -96,6 +104,21 @@ SKIN_NEIGHBOURS = 16
 #: Points along a target bone whose source motion gives the bone's rotation.
 BONE_SAMPLES = 5
 
+#: The samples keep this fraction of the bone's length away from both of its ends: the
+#: material at a joint moves half with each bone.
+BONE_MARGIN = 0.2
+
+#: Weight of the material's rotation inside a bone against each unit direction (its tail,
+#: its children's heads) in the bone's rotation: one direction's worth, so it sets the twist
+#: about a lone direction and yields where two directions disagree with it.
+TWIST_WEIGHT = 1.0
+
+#: A branch of the skeleton spanning less than this fraction of the rest mesh's diagonal is a
+#: detail (an ear, a horn, a spur left where a cycle was cut), not a limb to match: it follows
+#: the source's material where it lies. The shortest limbs of an animal (a tail, a head) are
+#: several times longer.
+TINY_LIMB = 0.06
+
 #: Limbs are at least four times as long as they are thick (a pivot further off the limb's
 #: line than this fraction of its length lies outside it).
 LIMB_RADIUS = 0.25
@@ -118,9 +141,20 @@ def _chains(rig: Rig) -> _Chains:
     turns, still get a sensible place); fractions are non-decreasing."""
     nj = rig.n_joints
     heads, tails = rig.joint_positions, rig.bone_tails
+    # a subtree spanning less than TINY_LIMB of the diagonal is a detail, on no chain
+    extent = np.linalg.norm(tails - heads, axis=1)
+    for j in range(nj - 1, 0, -1):  # parents come first: children are done before them
+        p = int(rig.parents[j])
+        reach = (
+            float(np.linalg.norm(tails[j] - heads[p]))
+            + extent[j]
+            - float(np.linalg.norm(tails[j] - heads[j]))
+        )
+        extent[p] = max(extent[p], reach)
+    tiny = TINY_LIMB * rig.diagonal
     children: list[list[int]] = [[] for _ in range(nj)]
     for j, p in enumerate(rig.parents):
-        if p >= 0:
+        if p >= 0 and extent[j] >= tiny:
             children[int(p)].append(j)
     out: list[tuple[int, ...]] = []
     stack = [0]
@@ -339,11 +373,18 @@ def _assign(
     """Optimal chain pairs under the current alignment: (pairs (C, 2), reversed, costs, total)."""
     fwd = np.linalg.norm(s_smp[:, None] - t_smp[None], axis=3).mean(axis=2)
     back = np.linalg.norm(s_smp[:, None] - t_smp[None, :, ::-1], axis=3).mean(axis=2)
-    # a limb hangs from its attachment: never reversed
+    limbs = s_ch.limb[:, None] & t_ch.limb[None, :]
+    # a limb hangs from its attachment: never reversed, and held in another rest posture
+    # (arms in a T or an A): compared turned about its attachment onto the other's direction,
+    # the turn costing ANGLE_WEIGHT per radian
+    # (whichever of the two comparisons is lower)
+    scale = 0.5 * (s_len[:, None] + t_len[None, :])
+    swung, angle = _swung_distance(s_smp, t_smp)
+    turned = swung + ANGLE_WEIGHT * angle * scale
+    fwd = np.where(limbs, np.minimum(fwd, turned), fwd)
     back[s_ch.limb[:, None] | t_ch.limb[None, :]] = np.inf
     rev = back < fwd
     dist = np.minimum(fwd, back)
-    scale = 0.5 * (s_len[:, None] + t_len[None, :])
     rel = dist / np.maximum(scale, 1e-12)
     same_kind = s_ch.limb[:, None] == t_ch.limb[None, :]
     # refused pairs cost the tolerance (as if left unmatched), so the assignment never prefers
@@ -359,6 +400,26 @@ def _assign(
         + MATCH_TOLERANCE * (float(s_len.sum() + t_len.sum()) - float((2 * scale[r, c]).sum())) / 2
     )
     return np.stack([r, c], axis=1).astype(np.int64), rev[r, c], rel[r, c], total
+
+
+def _swung_distance(s_smp: np.ndarray, t_smp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(Cs, Ct) mean sample distance with each target chain turned about its first sample
+    onto the source chain's direction, and the turn's angle (radians)."""
+    ds = s_smp[:, -1] - s_smp[:, 0]
+    dt = t_smp[:, -1] - t_smp[:, 0]
+    v = ds / np.maximum(np.linalg.norm(ds, axis=1, keepdims=True), 1e-300)
+    u = dt / np.maximum(np.linalg.norm(dt, axis=1, keepdims=True), 1e-300)
+    cos = np.clip(v @ u.T, -1.0, 1.0)  # (Cs, Ct)
+    k = np.cross(u[None, :, :], v[:, None, :])  # (Cs, Ct, 3)
+    sin = np.linalg.norm(k, axis=2)
+    k = k / np.maximum(sin, 1e-300)[..., None]
+    x = (t_smp - t_smp[:, :1])[None]  # (1, Ct, S, 3)
+    kk = k[:, :, None, :]
+    c, sn = cos[..., None, None], sin[..., None, None]
+    rx = x * c + np.cross(kk, x) * sn + kk * np.sum(kk * x, axis=3, keepdims=True) * (1 - c)
+    moved = t_smp[None, :, :1] + rx
+    dist = np.linalg.norm(s_smp[:, None] - moved, axis=3).mean(axis=2)
+    return dist, np.arccos(cos)
 
 
 def _kabsch_rigid(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -532,63 +593,81 @@ def _swing(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.eye(3) + k + k @ k / (1 + c)
 
 
+def _on_bones(rig: Rig, ch: _Chains, c: int, f: np.ndarray) -> np.ndarray:
+    """Rest points at chain fractions ``f`` on the chain's bones (inside the limb, where a
+    straight chord may leave a bent one): fraction ``f`` in joint ``k``'s span lies on that
+    bone's segment, before the first joint on the segment from the chord's start to it."""
+    bounds, chain = ch.bounds[c], ch.chains[c]
+    out = np.empty((len(f), 3))
+    for i, fi in enumerate(np.asarray(f, dtype=np.float64)):
+        k = _segment_at(bounds, float(fi))
+        lo, hi = bounds[k], bounds[k + 1]
+        t = 0.0 if hi <= lo else (fi - lo) / (hi - lo)
+        if k == 0:
+            a, b = ch.chord[c][0], rig.joint_positions[chain[0]]
+        else:
+            a, b = rig.joint_positions[chain[k - 1]], rig.bone_tails[chain[k - 1]]
+        out[i] = a + t * (b - a)
+    return out
+
+
 class _Plan:
-    """What :func:`transfer_pose` needs per target joint, computed once per pair of rigs: the
-    source rest points under the target bone (:data:`BONE_SAMPLES` along it, from its head
-    to its tail) and their skin weights."""
+    """What :func:`transfer_pose` needs per target joint, computed once per pair of rigs.
+
+    Every matched target joint has source rest points: :data:`BONE_SAMPLES` inside its bone
+    (their material gives the bone's twist), and the points under its head, its tail and its
+    children's heads (their motion gives the bone's direction and carries its children where
+    the source's material goes). Each point moves with the mean skin weights of its
+    :data:`SKIN_NEIGHBOURS` nearest source vertices (the material around a point of a limb's
+    axis moves as the limb does, whatever the rig's pivots)."""
 
     def __init__(self, source_rig: Rig, target_rig: Rig, match: SkeletonMatch) -> None:
         from scipy.spatial import cKDTree
 
         s_ch, t_ch = _chains(source_rig), _chains(target_rig)
         nt = target_rig.n_joints
-        ends: list[np.ndarray | None] = [None] * nt  # (2, 3) source rest points
+        u = np.linspace(BONE_MARGIN, 1.0 - BONE_MARGIN, BONE_SAMPLES)
+        ends = np.linspace(0.0, 1.0, 2)
+        inner = np.zeros((nt, BONE_SAMPLES, 3))
+        head_tail = np.zeros((nt, 2, 3))
+        self.matched = np.zeros(nt, dtype=bool)
         for (cs, ct), r in zip(match.chain_pairs, match.reversed, strict=True):
             tf = t_ch.bounds[ct]
             for k, tj in enumerate(t_ch.chains[ct]):
                 a, b = tf[k + 1], tf[k + 2]
                 if r:
                     a, b = 1 - a, 1 - b
-                ends[tj] = _along(s_ch.chord[cs], np.array([a, b]))
+                inner[tj] = _on_bones(source_rig, s_ch, int(cs), a + u * (b - a))
+                head_tail[tj] = _on_bones(source_rig, s_ch, int(cs), a + ends * (b - a))
+                self.matched[tj] = True
         t_limb = {j for c, ch in enumerate(t_ch.chains) if t_ch.limb[c] for j in ch}
         pm = np.asarray(match.point_map)
         for tj in range(nt):
-            if ends[tj] is None and tj not in t_limb:  # trunk: through the aligned frames
-                x = np.stack([target_rig.joint_positions[tj], target_rig.bone_tails[tj]])
-                ends[tj] = x @ pm[:, :3].T + pm[:, 3]
-        self.matched = np.array([e is not None for e in ends])
-        u = np.linspace(0.0, 1.0, BONE_SAMPLES)
-        pts = np.zeros((nt, BONE_SAMPLES, 3))
-        for tj in np.flatnonzero(self.matched):
-            e = ends[tj]
-            assert e is not None
-            pts[tj] = e[0] + u[:, None] * (e[1] - e[0])
-        self.points = pts  # (Jt, S, 3)
+            if not self.matched[tj] and tj not in t_limb:  # trunk: through the aligned frames
+                h, t = target_rig.joint_positions[tj], target_rig.bone_tails[tj]
+                inner[tj] = (h + u[:, None] * (t - h)) @ pm[:, :3].T + pm[:, 3]
+                head_tail[tj] = np.stack([h, t]) @ pm[:, :3].T + pm[:, 3]
+                self.matched[tj] = True
+        # direction vectors of each bone: tail, and every matched child's head, from its head
+        self.vectors: list[tuple[int, list[int]]] = []  # per joint: (-1 = tail, children)
+        parents = np.asarray(target_rig.parents)
+        for tj in range(nt):
+            kids = [int(c) for c in np.flatnonzero(parents == tj) if self.matched[c]]
+            self.vectors.append((tj, kids))
+        pts = np.concatenate([inner, head_tail], axis=1)  # (Jt, S + 2, 3)
+        self.points = pts
         tree = cKDTree(source_rig.rest_vertices)
         k = min(SKIN_NEIGHBOURS, source_rig.n_vertices)
         _, idx = tree.query(pts.reshape(-1, 3), k=k)
         idx = np.asarray(idx).reshape(-1, k)
-        w = source_rig.weights
-        # the mean weights of each point's nearest vertices: the material around a point of a
-        # limb's axis moves as the limb does, whatever the rig's pivots
-        mean = (
-            (
-                sps.csr_matrix(
-                    (
-                        np.full(idx.size, 1.0 / k),
-                        (np.repeat(np.arange(idx.shape[0]), k), idx.ravel()),
-                    ),
-                    shape=(idx.shape[0], source_rig.n_vertices),
-                )
-                @ w
-            )
-            .toarray()
-            .reshape(nt, BONE_SAMPLES, -1)
+        avg = sps.csr_matrix(
+            (np.full(idx.size, 1.0 / k), (np.repeat(np.arange(idx.shape[0]), k), idx.ravel())),
+            shape=(idx.shape[0], source_rig.n_vertices),
         )
-        self.weights = mean  # (Jt, S, Js)
+        self.weights = (avg @ source_rig.weights).toarray().reshape(nt, pts.shape[1], -1)
         self.q = np.asarray(match.rotation)
         self.scale = float(match.scale)
-        self.target_parents = np.asarray(target_rig.parents)
+        self.target_parents = parents
 
 
 def transfer_pose(
@@ -625,32 +704,44 @@ def _transfer_many(
     q = plan.q
     nt = target_rig.n_joints
     on = np.flatnonzero(plan.matched)
-    wts = plan.weights[on]  # (K, S, Js)
-    pts = plan.points[on]  # (K, S, 3)
+    slot = np.full(nt, -1)
+    slot[on] = np.arange(on.size)
+    wts = plan.weights[on]  # (K, S + 2, Js)
+    pts = plan.points[on]  # (K, S + 2, 3)
+    s = BONE_SAMPLES
     for pose in poses:
         rw, tr = source_rig.skinning_transforms(pose)  # (Js, 3, 3), (Js, 3)
-        # each sample's blended skinning transform, then the bone's: rotation = polar part of
-        # the blended linear parts, turned so the bone's rest chord lands on its posed chord
-        lin = np.einsum("ksj,jab->ksab", wts, rw)
-        moved = np.einsum("ksab,ksb->ksa", lin, pts) + np.einsum("ksj,ja->ksa", wts, tr)
-        rot = _quat.kabsch_batch(np.swapaxes(lin.sum(axis=1), -1, -2))  # polar factor
+        lin = np.einsum("kpj,jab->kpab", wts, rw)
+        moved = np.einsum("kpab,kpb->kpa", lin, pts) + np.einsum("kpj,ja->kpa", wts, tr)
+        # the material's rotation inside each bone (polar part of the blended linear parts)
+        twist = _quat.kabsch_batch(np.swapaxes(lin[:, :s].sum(axis=1), -1, -2))
         world = np.broadcast_to(np.eye(3), (nt, 3, 3)).copy()
         for i, jt in enumerate(on.tolist()):
-            chord0 = pts[i, -1] - pts[i, 0]
-            chord1 = moved[i, -1] - moved[i, 0]
-            w = _swing(rot[i] @ chord0, chord1) @ rot[i]
+            head0, head1 = pts[i, s], moved[i, s]
+            rest_v = [pts[i, s + 1] - head0]
+            posed_v = [moved[i, s + 1] - head1]
+            for c in plan.vectors[jt][1]:
+                ic = slot[c]
+                rest_v.append(pts[ic, s] - head0)
+                posed_v.append(moved[ic, s] - head1)
+            rv, pv = np.array(rest_v), np.array(posed_v)
+            nr = np.linalg.norm(rv, axis=1, keepdims=True)
+            ok = nr[:, 0] > 1e-9 * source_rig.diagonal
+            h = np.einsum("va,vb->ab", rv[ok] / nr[ok], pv[ok] / nr[ok]) if ok.any() else 0.0
+            # ... Kabsch of the unit vectors, pulled towards the material's rotation
+            w = _quat.kabsch_batch(h + TWIST_WEIGHT * twist[i].T)
             world[jt] = q.T @ w @ q
         local = np.empty((nt, 3, 3))
-        for tj in range(nt):
-            p = int(plan.target_parents[tj])
-            if not plan.matched[tj]:
-                world[tj] = np.eye(3) if p < 0 else world[p]
-                local[tj] = np.eye(3)
+        for jt in range(nt):
+            p = int(plan.target_parents[jt])
+            if not plan.matched[jt]:
+                world[jt] = np.eye(3) if p < 0 else world[p]
+                local[jt] = np.eye(3)
             else:
-                local[tj] = world[tj] if p < 0 else world[p].T @ world[tj]
+                local[jt] = world[jt] if p < 0 else world[p].T @ world[jt]
         if plan.matched[0]:
-            i0 = int(np.flatnonzero(on == 0)[0])
-            disp = moved[i0, 0] - pts[i0, 0]  # the source material under the target root
+            i0 = int(slot[0])
+            disp = moved[i0, s] - pts[i0, s]  # the source material under the target root
         else:
             disp = np.asarray(pose.translation)
         trans = plan.scale * (q.T @ disp)
@@ -731,6 +822,7 @@ def retarget_rig(source_rig: Rig, target_rig: Rig, *, max_influences: int = 4) -
     for name, rig in (("source_rig", source_rig), ("target_rig", target_rig)):
         if not isinstance(rig, Rig):
             raise RigError(f"{name}: expected a Rig (got {type(rig).__name__})")
+    target_rig = _rerooted(target_rig)
     s0 = build_rig_from_mesh(
         Mesh.from_arrays(source_rig.rest_vertices, source_rig.faces, name="source rest"),
         max_influences=max_influences,
@@ -786,8 +878,9 @@ def retarget_rig(source_rig: Rig, target_rig: Rig, *, max_influences: int = 4) -
     heads = [target_rig.joint_positions[j] for j in keep]
     tails = [target_rig.bone_tails[j] for j in keep]
     parents = [
-        index[int(target_rig.parents[j])] if target_rig.parents[j] >= 0 else -1 for j in keep
-    ]
+        index.get(int(target_rig.parents[j]), -2) if target_rig.parents[j] >= 0 else -1
+        for j in keep
+    ]  # -2: the parent is re-jointed (a detail hanging from a limb), set below
     names = [target_rig.joint_names[j] for j in keep]
     label = np.full(target_rig.n_vertices, -1, dtype=np.int64)
     for j in keep:
@@ -805,6 +898,12 @@ def retarget_rig(source_rig: Rig, target_rig: Rig, *, max_influences: int = 4) -
             names.append(f"{target_rig.joint_names[chain[-1]]}_{k}")
             prev = len(names) - 1
             ids.append(prev)
+        # details hanging from the limb hang from its nearest new bone
+        for i_keep, j in enumerate(keep):
+            if parents[i_keep] == -2 and int(target_rig.parents[j]) in chain:
+                hj = target_rig.joint_positions[j][None]
+                gap = [float(_points_segment(hj, pts[k], pts[k + 1])[0]) for k in range(len(ids))]
+                parents[i_keep] = ids[int(np.argmin(gap))]
         # the limb's vertices go to the nearest of its new bones
         sel = np.flatnonzero(np.isin(old_label, chain))
         if sel.size:
@@ -841,8 +940,117 @@ def retarget_rig(source_rig: Rig, target_rig: Rig, *, max_influences: int = 4) -
     )
 
 
+def _rerooted(rig: Rig) -> Rig:
+    """``rig`` with its root moved off a limb: when every other bone hangs from the root
+    bone's head (the root is a leg, say), the longest of them becomes the root and the old
+    root hangs from it at the same point (poses are unchanged in meaning: every bone still
+    turns about its head). Other rigs are returned as they are."""
+    ch = _chains(rig)
+    if not (ch.chains[0] == (0,) and ch.limb[0] and rig.n_joints > 1):
+        return rig
+    kids = np.flatnonzero(rig.parents == 0)
+    length = np.linalg.norm(rig.bone_tails[kids] - rig.joint_positions[kids], axis=1)
+    new_root = int(kids[np.argmax(length)])
+    par = np.array(rig.parents)
+    par[kids] = new_root
+    par[new_root] = -1
+    par[0] = new_root
+    order = [new_root]
+    i = 0
+    while i < len(order):
+        order.extend(int(c) for c in np.flatnonzero(par == order[i]) if c != order[i])
+        i += 1
+    rank = np.empty(rig.n_joints, dtype=np.int64)
+    rank[order] = np.arange(len(order))
+    new_parents = np.array([rank[par[k]] if par[k] >= 0 else -1 for k in order], dtype=np.int64)
+    w = sps.csr_matrix(rig.weights)[:, order]
+    return Rig(
+        rest_vertices=rig.rest_vertices,
+        faces=rig.faces,
+        joint_positions=_readonly(rig.joint_positions[order]),
+        parents=_readonly(new_parents),
+        joint_names=tuple(rig.joint_names[k] for k in order),
+        bone_tails=_readonly(rig.bone_tails[order]),
+        weights=sps.csr_matrix(w),
+        method=rig.method,
+        info=dict(rig.info),
+        analysis=rig.analysis,
+    )
+
+
 def _points_segment(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Distances from points ``x`` (n, 3) to the segment ``a -> b``."""
     ab = b - a
     t = np.clip((x - a) @ ab / max(float(ab @ ab), 1e-300), 0.0, 1.0)
     return np.linalg.norm(a + t[:, None] * ab - x, axis=1)
+
+
+def _tree_skeleton(skeleton: object) -> object:
+    """``skeleton`` with its cycles cut: the minimum spanning tree by edge length (each cycle
+    loses its longest edge: a hole or handle of the surface, or two limbs touching, closes a
+    loop through the longest stretch of skeleton)."""
+    import dataclasses
+
+    import networkx as nx
+
+    from ..skeleton import Skeleton
+
+    assert isinstance(skeleton, Skeleton)
+    tree = nx.minimum_spanning_tree(skeleton.graph, weight="length")
+    edges = np.array(sorted((min(a, b), max(a, b)) for a, b in tree.edges()), dtype=np.int64)
+    edges = edges.reshape(-1, 2)
+    deg = np.bincount(edges.ravel(), minlength=skeleton.n_nodes)
+    kind = np.where(deg == 1, "end", np.where(deg >= 3, "branch", "regular"))
+    info = dict(skeleton.info)
+    info["cut_cycles"] = skeleton.n_cycles
+    return dataclasses.replace(
+        skeleton, edges=edges, node_kind=kind.astype(skeleton.node_kind.dtype), info=info
+    )
+
+
+def target_rig(source_rig: Rig, mesh: object, *, max_influences: int = 4) -> Rig:
+    """The rig of a target character given as one mesh, jointed like ``source_rig``: the entry
+    point of a pose transfer onto a character with a single pose.
+
+    :func:`~spectralpose.rig.build_rig_from_mesh` on the mesh's skeleton (cycles, from holes
+    or handles of the surface, cut by a minimum spanning tree, with a warning), then
+    :func:`retarget_rig`.
+
+    Parameters
+    ----------
+    source_rig : Rig
+    mesh : Mesh
+        The target in its rest pose. Several components: the skeleton is the largest one's,
+        the other components take the weights of their nearest bone.
+    max_influences : int, default 4
+
+    Raises
+    ------
+    RigError
+        Not a Rig or Mesh.
+    SkeletonMatchError
+        The characters' skeletons are too different (:func:`match_skeletons`).
+    """
+    import warnings
+
+    from ..errors import SpectralPoseWarning
+    from ..mesh import Mesh
+    from ..skeleton import extract_skeleton
+    from .build import build_rig_from_mesh
+
+    if not isinstance(source_rig, Rig):
+        raise RigError(f"source_rig: expected a Rig (got {type(source_rig).__name__})")
+    if not isinstance(mesh, Mesh):
+        raise RigError(f"mesh: expected a spectralpose.Mesh (got {type(mesh).__name__})")
+    skeleton = extract_skeleton(mesh)
+    if skeleton.n_cycles:
+        warnings.warn(
+            f"mesh: its skeleton has {skeleton.n_cycles} cycle(s) (holes or handles of the "
+            "surface); cut at their longest edge to make a tree: check the matched limbs in the "
+            "report",
+            SpectralPoseWarning,
+            stacklevel=2,
+        )
+        skeleton = _tree_skeleton(skeleton)  # type: ignore[assignment]
+    plain = build_rig_from_mesh(mesh, skeleton=skeleton, max_influences=max_influences)
+    return retarget_rig(source_rig, plain, max_influences=max_influences)
