@@ -1,0 +1,172 @@
+"""Pose transfer between real characters (issue 13); run with -s to see the figures.
+
+Sumner's horse (11 registered poses, rig learnt from them) onto Sumner's camel (one mesh; 26
+non-manifold edges and bow-ties repaired by :func:`spectralpose.mesh.repair.load_manifold_mesh`).
+The camel's transferred poses are not shipped, so (a) the cycle horse -> camel -> horse is
+compared with the horse's own poses, (b) the limb mapping is checked with Sumner's hand-placed
+markers (evaluation only: the transfer never reads them). TOSCA victoria and the procedural
+humanoid check the matching of a human pair (arms in a T against arms in an A).
+"""
+
+from __future__ import annotations
+
+import re
+import warnings
+from functools import cache
+
+import numpy as np
+import pytest
+
+import spectralpose as sp
+from spectralpose import load_mesh
+from spectralpose.mesh.repair import load_manifold_mesh
+from spectralpose.rig import Rig, _quat, build_rig
+from spectralpose.rig.model import dominant_joint
+from spectralpose.rig.transfer import _chains, target_rig
+from spectralpose.samples import articulated_figure
+from tests.conftest import require_data
+
+pytestmark = pytest.mark.realdata
+
+# Measured with this file (benchmarks/RESULTS.md, "Pose transfer"): cycle horse -> camel ->
+# horse per pose 0.0374 0.0388 0.0450 0.0358 0.0210 0.0347 0.0381 0.0245 0.0256 0.0215, mean
+# 0.0322 (the horse's rest pose is 0.054-0.114 off; its own rig 0.009-0.013). The issue's
+# target (mean <= 2%) is NOT met: the tails stay unmatched and the camel's heat weights and
+# re-jointed limbs add their own error twice. Bounds: measured + 10%.
+CYCLE_MEAN = 0.0355
+CYCLE_WORST = 0.0495
+#: Every pose's cycle error over its rest-pose error: measured 0.23-0.46; + 10%.
+CYCLE_RATIO = 0.5
+#: Sumner's markers on matched horse limbs (63 of 124) whose camel vertex lies on the
+#: counterpart limb: measured 0.81 (the others on the camel's trunk: the limbs' extents differ
+#: between the two skeletons), none on another limb; bound: measured - 0.06.
+MARKER_FLOOR = 0.75
+
+
+@cache
+def horse() -> tuple[list, Rig]:
+    root = require_data("sumner_deftransfer/horse-poses/horse-reference.obj")
+    folder = root / "sumner_deftransfer" / "horse-poses"
+    files = sorted(folder.glob("*.obj"))
+    files = [f for f in files if "reference" in f.name] + [
+        f for f in files if "reference" not in f.name
+    ]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        meshes = [load_mesh(f) for f in files]
+        rig = build_rig(sp.analyze_poses(meshes, jobs=2))
+    return meshes, rig
+
+
+@cache
+def camel() -> tuple[Rig, np.ndarray]:
+    root = require_data("sumner_deftransfer/camel-poses/camel-reference.obj")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        mesh, kept = load_manifold_mesh(root / "sumner_deftransfer/camel-poses/camel-reference.obj")
+        return target_rig(horse()[1], mesh), kept
+
+
+def rigid_error(x: np.ndarray, y: np.ndarray) -> float:
+    xm, ym = x.mean(axis=0), y.mean(axis=0)
+    r = _quat.kabsch(x - xm, y - ym, np.ones(x.shape[0]))
+    return float(np.linalg.norm((x - xm) @ r.T - (y - ym), axis=1).mean())
+
+
+def test_cycle_horse_camel_horse():
+    meshes, rig_h = horse()
+    rig_c, _ = camel()
+    there = sp.match_skeletons(rig_h, rig_c)
+    back = sp.match_skeletons(rig_c, rig_h)
+    errors, ratios = [], []
+    for p in range(1, len(meshes)):
+        pose = rig_h.fit_pose(p)
+        cycled = sp.transfer_pose(rig_c, sp.transfer_pose(rig_h, pose, rig_c, there), rig_h, back)
+        truth = meshes[p].vertices / np.sqrt(meshes[p].area / meshes[0].area)
+        e = rigid_error(rig_h.deform(cycled), truth) / rig_h.diagonal
+        errors.append(e)
+        ratios.append(e / (rigid_error(rig_h.rest_vertices, truth) / rig_h.diagonal))
+    print(f"\ncycle horse->camel->horse: {np.round(errors, 4)} mean {np.mean(errors):.4f}")
+    print(f"over the rest pose's error: {np.round(ratios, 2)}")
+    assert np.mean(errors) <= CYCLE_MEAN and max(errors) <= CYCLE_WORST, errors
+    assert max(ratios) <= CYCLE_RATIO, ratios
+
+
+def markers() -> np.ndarray:
+    root = require_data("sumner_deftransfer/markers-horse-camel.yml")
+    text = (root / "sumner_deftransfer/markers-horse-camel.yml").read_text()
+    pairs = re.findall(r'"(\d+):(\d+)"', text.split("markers:", 1)[1])
+    return np.array(pairs, dtype=np.int64)
+
+
+def test_limbs_map_as_sumners_markers_say():
+    """Left/right and front/back: a marker on a matched horse limb has its camel partner on
+    the camel limb matched to it."""
+    _, rig_h = horse()
+    rig_c, kept = camel()
+    m = sp.match_skeletons(rig_h, rig_c)
+    chain_of = []
+    for rig in (rig_h, rig_c):
+        ch = _chains(rig)
+        cid = np.full(rig.n_joints, -1)
+        for i, c in enumerate(ch.chains):
+            if ch.limb[i]:
+                cid[list(c)] = i
+        chain_of.append(cid[dominant_joint(rig.weights)])
+    partner = dict(zip(m.chain_pairs[:, 0].tolist(), m.chain_pairs[:, 1].tolist(), strict=True))
+    index = np.full(int(kept.max()) + 1, -1)
+    index[kept] = np.arange(kept.size)
+    mk = markers()
+    h, c = mk[:, 0], index[mk[:, 1]]
+    ok = (c >= 0) & np.isin(chain_of[0][h], list(partner))
+    hits = np.array(
+        [
+            partner[int(a)] == int(b)
+            for a, b in zip(chain_of[0][h[ok]], chain_of[1][c[ok]], strict=True)
+        ]
+    )
+    # a swap would put markers of one limb on another *limb*: count those apart
+    swapped = np.array(
+        [
+            b >= 0 and partner[int(a)] != int(b)
+            for a, b in zip(chain_of[0][h[ok]], chain_of[1][c[ok]], strict=True)
+        ]
+    )
+    print(
+        f"\nmarkers on matched horse limbs: {int(ok.sum())} of {len(mk)}; on the counterpart "
+        f"limb {hits.mean():.3f}, on another limb {swapped.mean():.3f}"
+    )
+    assert ok.sum() >= 20
+    assert hits.mean() >= MARKER_FLOOR
+    assert swapped.mean() == 0.0
+
+
+@cache
+def victoria() -> Rig:
+    root = require_data("tosca/victoria/victoria0.off")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        mesh = load_mesh(root / "tosca/victoria/victoria0.off")
+        fig = articulated_figure(kind="humanoid")
+        return target_rig(sp.build_rig_from_mesh(fig.mesh), mesh)
+
+
+def test_victoria_and_the_procedural_humanoid_match_limb_for_limb():
+    fig = articulated_figure(kind="humanoid")
+    human = sp.build_rig_from_mesh(fig.mesh)
+    vic = victoria()
+    for a, b in ((human, vic), (vic, human)):
+        m = sp.match_skeletons(a, b)
+        assert m.unmatched_limbs == ((), ()), m.unmatched_limbs
+        # sides kept apart: carried into the source by the match's own alignment, the end of
+        # every matched target limb is the target limb end nearest its source limb's end
+        pm = m.point_map
+        t_limbs = [c for c in range(len(m.target_chains)) if m.target_limb[c]]
+        t_ends = np.array([b.bone_tails[m.target_chains[c][-1]] for c in t_limbs])
+        t_ends = t_ends @ pm[:, :3].T + pm[:, 3]
+        for s, t in m.chain_pairs:
+            if not m.source_limb[s]:
+                continue
+            end = a.bone_tails[m.source_chains[s][-1]]
+            nearest = t_limbs[int(np.argmin(np.linalg.norm(t_ends - end, axis=1)))]
+            assert nearest == t, (s, t, nearest)
