@@ -1,4 +1,4 @@
-"""Command line: ``spectralpose analyze``, ``batch``, ``rig``, ``dna`` and ``demo``.
+"""Command line: ``spectralpose analyze``, ``batch``, ``rig``, ``transfer``, ``dna`` and ``demo``.
 
 Exit codes: 0 success, 1 the analysis (or some input) failed, 2 usage error. Errors are one line
 on stderr (``error: <type>: <message>``); ``--debug`` adds the traceback. Progress bars go to
@@ -477,6 +477,44 @@ def _cmd_rig(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_transfer(args: argparse.Namespace) -> int:
+    from .pipeline.transfer import transfer_files
+
+    sources = [str(p) for p in args.source]
+    targets = [str(p) for p in args.target]
+    missing = [p for p in sources + targets if not Path(p).is_file()]
+    if missing:
+        raise _UsageError(f"--source/--target: no such file: {', '.join(missing)}")
+    if len(sources) < 2:
+        raise _UsageError(
+            f"--source: the source rig is learnt from its poses: pass at least 2 (got "
+            f"{len(sources)})"
+        )
+    params = _parameters(args)
+    out_dir = Path(args.output)
+    doc = transfer_files(sources, targets, out_dir, parameters=params, jobs=args.jobs)
+    _print_warnings(doc, args.quiet)
+    if args.json:
+        print(_json({**doc, "out": str(out_dir)}))
+        return 0
+    for t in doc["targets"]:
+        m = t["match"]
+        print(
+            f"transfer onto {t['target']}: {t['n_poses']} poses, {t['n_joints']['target']} "
+            f"joints; match score {m['score']:.3f}"
+        )
+        for a, b in zip(m["source_limbs"], m["target_limbs"], strict=True):
+            print(f"  {a}  ->  {b}")
+        for side in ("source", "target"):
+            lost = m[f"unmatched_{side}_limbs"]
+            if lost:
+                print(f"  unmatched {side} limbs: {', '.join(lost)}")
+        for note in t["notes"]:
+            print(f"note: {note}")
+        print(f"out: {t['folder']}")
+    return 0
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     from .mesh import Mesh
     from .mesh.io import save_mesh
@@ -673,6 +711,23 @@ def build_parser() -> argparse.ArgumentParser:
     _add_analysis_options(r)
     _add_output_options(r)
     r.set_defaults(func=_cmd_rig)
+
+    t = sub.add_parser(
+        "transfer",
+        help="poses of one character carried onto another (no markers): meshes, glTF, report",
+        description="A rig learnt from the source poses, each target rigged from its one mesh "
+        "like it (limbs matched, knees and elbows copied), every source pose carried onto the "
+        "target; writes the target in every pose (OBJ, or PLY for a PLY target), "
+        "OUT/transfer.glb, OUT/transfer.json and OUT/index.html (one folder per target when "
+        "there are several).",
+    )
+    t.add_argument("--source", nargs="+", required=True, metavar="POSE", help="2+ source poses")
+    t.add_argument("--target", nargs="+", required=True, metavar="MESH", help="target mesh(es)")
+    t.add_argument("-o", "--output", required=True, metavar="OUT", help="result folder")
+    t.add_argument("--jobs", type=int, default=None, help="worker processes (default: CPUs, ≤4)")
+    _add_analysis_options(t)
+    _add_output_options(t)
+    t.set_defaults(func=_cmd_transfer)
 
     m = sub.add_parser("demo", help="the README's main job: the full analysis of the sample")
     m.add_argument("-o", "--output", default="demo-output", help="folder for sample and report")
