@@ -38,6 +38,7 @@ from .rig import (
     retarget_rig,
     save_bvh,
     save_gltf,
+    target_rig,
     transfer_animation,
     transfer_pose,
 )
@@ -145,6 +146,7 @@ __all__ = [
     "spectral_correspondence",
     "spectral_embedding",
     "spectral_lowpass",
+    "target_rig",
     "transfer_animation",
     "transfer_pose",
     "vertex_colors",

@@ -11,6 +11,7 @@ from .transfer import (
     SkeletonMatch,
     match_skeletons,
     retarget_rig,
+    target_rig,
     transfer_animation,
     transfer_pose,
 )
@@ -30,6 +31,7 @@ __all__ = [
     "retarget_rig",
     "save_bvh",
     "save_gltf",
+    "target_rig",
     "transfer_animation",
     "transfer_pose",
 ]
