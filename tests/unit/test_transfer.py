@@ -11,6 +11,7 @@ vertices are moved by their true bone to give the true transferred pose.
 from __future__ import annotations
 
 import re
+import warnings
 from functools import cache
 
 import numpy as np
@@ -244,3 +245,28 @@ def test_bad_input_is_refused():
         sp.transfer_pose(source, source.rest_pose(), target, match="auto")  # type: ignore[arg-type]
     with pytest.raises(RigError, match="anim_s: expected an Animation"):
         sp.transfer_animation(source, source.rest_pose(), target)  # type: ignore[arg-type]
+
+
+def test_a_target_of_several_components_is_rigged_on_its_largest():
+    src, tgt = figures("quadruped")
+    source, _, _ = rigs("quadruped")
+    body, ball = tgt[0].mesh, samples.icosphere(2, radius=0.1)
+    with pytest.warns(sp.MeshQualityWarning, match="2 connected components"):
+        two = sp.Mesh.from_arrays(
+            np.vstack([body.vertices, ball.vertices + np.array([0.0, 0.0, 2.2])]),
+            np.vstack([body.faces, ball.faces + body.n_vertices]),
+        )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", sp.MeshQualityWarning)  # the same, from the skeleton
+        rig = sp.target_rig(source, two)
+    assert rig.n_vertices == two.n_vertices
+    m = sp.match_skeletons(source, rig)
+    assert int(m.source_limb.sum()) - len(m.unmatched_limbs[0]) >= 5
+    pose = sp.transfer_pose(source, truth_pose(src[1]), rig, m)
+    x = rig.deform(pose)
+    assert np.all(np.isfinite(x))
+    # the body lands where the single-component target does (the ball rides along)
+    alone = rigs("quadruped")[2]
+    y = alone.deform(sp.transfer_pose(source, truth_pose(src[1]), alone))
+    n = body.n_vertices
+    assert rigid_error(x[:n], y) / alone.diagonal < 0.01
