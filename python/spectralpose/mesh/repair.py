@@ -21,7 +21,9 @@ MAX_REPAIR_ROUNDS = 10
 
 def _bad_faces(faces: np.ndarray, n: int) -> np.ndarray:
     """(m,) bool: faces on an edge of more than two faces, on a directed edge another face
-    also has (opposite orientation), or at a vertex whose faces form several fans."""
+    also has (opposite orientation), or at a vertex whose faces form several fans (a bow-tie;
+    the faces across a non-manifold edge count as separate fans, so the faces around such an
+    edge's ends go in the same round: a conservative cut)."""
     m = faces.shape[0]
     directed = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
     und = np.sort(directed, axis=1)

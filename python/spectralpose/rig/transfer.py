@@ -3,33 +3,36 @@ Section 7.3: "a graph or skeleton matching algorithm can find the correspondence
 similar skeletons; after that, a pose driven by a skeleton can be transformed").
 
 1. **Chains.** Each rig's joint tree is cut into chains: maximal runs of joints where every
-   joint but the last has exactly one child. Chains ending in a joint without children are
-   *limbs* (legs, arms, the neck and head, a tail); the others are the *trunk*.
+   joint but the last has exactly one child (subtrees spanning less than :data:`TINY_LIMB` of
+   the diagonal are details, on no chain). Chains ending in a joint without children are
+   *limbs* (legs, arms, the neck and head, a tail); the others are the *trunk*. A limb is
+   parametrized along its chord, extended to where its line meets its parent bone.
 2. **Canonical frame.** Every rig's rest mesh is centred on its centroid, divided by the square
    root of its area (units cancel) and turned into its principal axes (a proper frame). Each
-   chain is described by five points at equal arc-length steps along its rest polyline.
+   chain is described by :data:`N_SAMPLES` points along its chord.
 3. **Matching** (:func:`match_skeletons`). For each of the 24 proper rotations that permute and
    flip the target's principal axes onto the source's, the chains are paired by an optimal
    assignment (:func:`scipy.optimize.linear_sum_assignment`) of the mean distance between their
-   sample points; the best rotation is refined by a rigid least-squares fit of the matched
-   samples and the assignment redone (a few rounds). A pair is refused — the chains stay
-   unmatched — when its distance exceeds :data:`MATCH_TOLERANCE` times the chains' length: a
-   limb further from its counterpart than half its own length is not the same limb. Since the
-   frames are proper rotations (a mirror is never allowed), left and right cannot swap without
-   front and back swapping too, which the head, the tail and the leg positions rule out.
+   sample points (a limb may also be compared turned about its attachment, at
+   :data:`ANGLE_WEIGHT` per radian); the best rotation is refined by a rigid least-squares fit
+   of the matched samples and the assignment redone (:data:`REFINE_ROUNDS`). A pair is refused
+   — the chains stay unmatched — when its distance exceeds :data:`MATCH_TOLERANCE` times the
+   chains' length. Since the frames are proper rotations (a mirror is never allowed), left
+   and right cannot swap without front and back swapping too, which the head, the tail and
+   the leg positions rule out.
 4. **Transfer** (:func:`transfer_pose`). A bone's pose is carried as its *world rotation
-   relative to its rest*, which does not depend on bone lengths: the target bone covering
-   arc-length fractions ``[a, b]`` of its chain takes the world rotation of the source bone at
-   the same fraction of the matched chain, turned by the least rotation that carries the source
-   chain's rest chord between those fractions onto its posed chord (so a target bone spanning
-   several source bones — a leg without a knee — points where the source's leg points), and
-   conjugated into the target's frame. This is what deformation transfer (Sumner & Popović
-   2004) does per triangle. Unmatched target joints keep their rest rotation relative to their
-   parent. The root's motion is scaled by the ratio of the characters' sizes.
-5. **Joints the target lacks** (:func:`retarget_rig`): a target built from one mesh has no
-   knees or elbows (:func:`~spectralpose.rig.build_rig_from_mesh` only finds branch points and
-   ends); the source's joints are copied onto the matched target chains at the same arc-length
-   fractions, and the target's bone-heat weights recomputed.
+   relative to its rest* (what deformation transfer, Sumner & Popović 2004, carries per
+   triangle), which does not depend on bone lengths. Every matched target bone has source
+   rest points under it (by chain fraction on a matched limb, through the aligned frames on
+   the trunk); its rotation is the one that carries the source's material under its head,
+   tail and children's heads where the source's skinning moves it, pulled towards the
+   material's own rotation inside the bone, conjugated into the target's frame. Unmatched
+   target joints keep their rest rotation relative to their parent. The root's motion is the
+   source material's under it, scaled by the ratio of the characters' sizes.
+5. **Joints the target lacks** (:func:`retarget_rig`, :func:`target_rig`): a target built from
+   one mesh has no knees or elbows and starts its limbs at the skeleton's branch points; the
+   source's pivots are carried onto the matched target limbs, and the bone-heat weights
+   recomputed.
 """
 
 from __future__ import annotations
@@ -76,10 +79,6 @@ N_SAMPLES = 5
 
 #: Rounds of (rigid fit of the matched samples, re-assignment) after the best axis permutation.
 REFINE_ROUNDS = 4
-
-#: A source joint is copied onto a target chain (:func:`retarget_rig`) unless a target joint
-#: already lies within this arc-length fraction of the chain (it is that joint).
-RETARGET_MERGE = 0.08
 
 
 # --------------------------------------------------------------------------------------------
