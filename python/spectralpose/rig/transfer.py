@@ -118,6 +118,11 @@ TWIST_WEIGHT = 1.0
 #: several times longer.
 TINY_LIMB = 0.06
 
+#: A chain ending in branches that all span less than this fraction of the chain so far (a
+#: head with ears, a hand with fingers) continues into the straightest of them: a limb's end
+#: is not a branch point of the body.
+SIDE_BRANCH = 0.5
+
 #: Limbs are at least four times as long as they are thick (a pivot further off the limb's
 #: line than this fraction of its length lies outside it).
 LIMB_RADIUS = 0.25
@@ -150,6 +155,12 @@ def _chains(rig: Rig) -> _Chains:
             - float(np.linalg.norm(tails[j] - heads[j]))
         )
         extent[p] = max(extent[p], reach)
+    # the farthest bone end of every subtree (for the direction a subtree leaves in)
+    far = tails.copy()
+    for j in range(nj - 1, 0, -1):
+        p = int(rig.parents[j])
+        if np.linalg.norm(far[j] - heads[p]) > np.linalg.norm(far[p] - heads[p]):
+            far[p] = far[j]
     tiny = TINY_LIMB * rig.diagonal
     children: list[list[int]] = [[] for _ in range(nj)]
     for j, p in enumerate(rig.parents):
@@ -159,8 +170,28 @@ def _chains(rig: Rig) -> _Chains:
     stack = [0]
     while stack:
         chain = [stack.pop()]
-        while len(children[chain[-1]]) == 1:
-            chain.append(children[chain[-1]][0])
+        while True:
+            kids = children[chain[-1]]
+            if len(kids) == 1:
+                chain.append(kids[0])
+                continue
+            # a long chain ending in short branches (a head with ears, a hand with fingers)
+            # goes on into the straightest of them; the others are details
+            end = chain[-1]
+            so_far = float(np.linalg.norm(tails[end] - heads[chain[0]]))
+            if len(kids) > 1 and max(extent[k] for k in kids) < SIDE_BRANCH * so_far:
+                way = tails[end] - heads[chain[0]]
+                way = way / max(float(np.linalg.norm(way)), 1e-300)
+
+                def straightness(k: int, way: np.ndarray = way, end: int = end) -> float:
+                    d = far[k] - tails[end]
+                    return float(d @ way) / max(float(np.linalg.norm(d)), 1e-300)
+
+                best = max(kids, key=straightness)
+                children[end] = [best]
+                chain.append(best)
+                continue
+            break
         out.append(tuple(chain))
         stack.extend(reversed(children[chain[-1]]))
     root_is_leaf = bool(children[0]) and all(
