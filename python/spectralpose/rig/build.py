@@ -13,12 +13,10 @@ from ..mesh import Mesh
 from . import _quat
 from .fit import (
     FIT_ITERATIONS,
-    REFIT_ITERATIONS,
-    Surface,
     _cauchy,
     _fk,
     _Kinematics,
-    fit_surface,
+    fit_targets,
 )
 from .model import Rig, _readonly
 from .weights import candidate_joints, heat_weights, one_hot, solve_weights
@@ -30,6 +28,10 @@ WeightMethod = Literal["poses", "heat"]
 #: Alternations of (fit every pose's joint rotations, solve the weights) for
 #: ``weights="poses"``.
 WEIGHT_ITERATIONS = 3
+
+#: Gauss-Newton iterations of each refit in the later alternations (each starts from the
+#: previous alternation's pose).
+REFIT_ITERATIONS = 5
 
 
 def _hierarchy(skel: object, joints: object) -> dict:
@@ -201,10 +203,7 @@ def build_rig(
             ref.vertices, ref.faces, hier["heads"], hier["tails"], label, max_influences=k_max
         )
     else:
-        surfaces = [
-            Surface.of(m.vertices / np.sqrt(m.area / ref.area), m.faces) for m in analysis.meshes
-        ]
-        w = _learn_weights(kin, hier["tails"], ref.faces, targets, surfaces, label, nj, k_max, info)
+        w = _learn_weights(kin, ref.faces, targets, label, nj, k_max, info)
     info["seconds"] = {"skeleton_joints": t_skel, "weights": time.perf_counter() - t1}
     # the skeleton bone (its first rig joint) of every rig joint: split bones share one
     info["segment_of_joint"] = hier.get("segment", np.arange(nj)).tolist()
@@ -352,10 +351,8 @@ def _tails(heads: np.ndarray, tails: np.ndarray, parents: np.ndarray) -> np.ndar
 
 def _learn_weights(
     kin: _Kinematics,
-    tails: np.ndarray,
     faces: np.ndarray,
     targets: list[np.ndarray],
-    surfaces: list[Surface] | None,
     label: np.ndarray,
     nj: int,
     k_max: int,
@@ -368,20 +365,15 @@ def _learn_weights(
     inits: list = [None] * y.shape[0]
     history = []
     for _ in range(WEIGHT_ITERATIONS):
-        rots, trans, robust, rms, snapped = [], [], [], [], []
+        rots, trans, robust, rms = [], [], [], []
         for p in range(y.shape[0]):
-            surface = None if surfaces is None else surfaces[p]
-            rot, t, res, yp = fit_surface(
+            rot, t, res = fit_targets(
                 kin,
                 w,
-                faces,
                 y[p],
-                surface,
                 init=inits[p],
-                rounds=1,
                 iterations=FIT_ITERATIONS if inits[p] is None else REFIT_ITERATIONS,
             )
-            snapped.append(yp)
             inits[p] = (rot, t)
             rw, pos = _fk(kin, rot, t)
             rots.append(rw)
@@ -391,7 +383,7 @@ def _learn_weights(
         history.append(float(np.mean(rms)))
         w = solve_weights(
             kin.rest,
-            np.stack(snapped),
+            y,
             np.stack(rots),
             np.stack(trans),
             cand,

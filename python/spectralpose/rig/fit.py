@@ -23,9 +23,6 @@ __all__ = ["fit_pose", "pose_targets"]
 #: stops falling after 5-10.
 FIT_ITERATIONS = 15
 
-#: Iterations of each refit after a snap (it starts from the previous fit).
-REFIT_ITERATIONS = 5
-
 #: A fit stops when an iteration lowers the robust energy by less than this fraction.
 FIT_TOL = 1e-5
 
@@ -251,13 +248,14 @@ def _fit_targets(
     return rot, trans, res
 
 
-#: Rounds of "skin the rest mesh into the fitted pose, move each vertex's target to the target
-#: surface's nearest point (on its tangent plane), refit": a correspondence's matches slide
-#: along the surface by up to a few percent of the diagonal, which no pose explains; the
-#: target surface itself says where the skin must lie.
-SNAP_ROUNDS = 3
+#: Rounds of articulated ICP after the fit to the correspondence's targets: each round finds
+#: every (sampled) skinned vertex's nearest point of the target surface and takes one damped
+#: Gauss-Newton step of the point-to-plane energy (plus the correspondence prior below). A
+#: correspondence's matches slide along the surface by up to a few percent of the diagonal,
+#: which no pose explains; the target surface itself says where the skin must lie.
+ICP_ROUNDS = 15
 
-#: A snapped target is kept only where the skinned normal and the surface normal there agree
+#: A closest point is used only where the skinned normal and the surface normal there agree
 #: within this angle (degrees): not onto the facing side of a touching limb.
 SNAP_MAX_ANGLE = 60.0
 
@@ -276,7 +274,7 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Surface:
-    """A target pose's surface, scaled to the reference's size, for snapping."""
+    """A target pose's surface, scaled to the reference's size, for the closest points."""
 
     vertices: np.ndarray
     normals: np.ndarray
@@ -288,17 +286,139 @@ class Surface:
 
         return cls(vertices, vertex_normals(vertices, faces), cKDTree(vertices))
 
+    def closest(
+        self, points: np.ndarray, normals: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """For every point: the surface normal ``n`` (of the nearest surface vertex), the
+        point's projection on that vertex's tangent plane, and whether the normals agree
+        within :data:`SNAP_MAX_ANGLE` (shapes (p, 3), (p, 3), (p,))."""
+        _, k = self.tree.query(points)  # type: ignore[attr-defined]
+        nk = self.normals[k]
+        q = points - nk * np.sum(nk * (points - self.vertices[k]), axis=1, keepdims=True)
+        ok = np.sum(nk * normals, axis=1) > np.cos(np.radians(SNAP_MAX_ANGLE))
+        return nk, q, ok
 
-def snap(
-    pred: np.ndarray, pred_normals: np.ndarray, surface: Surface, old: np.ndarray
+
+def _robust_scale(r: np.ndarray) -> float:
+    return max(ROBUST_SCALE * 1.4826 * float(np.median(r)), 1e-12 * float(r.max()), 1e-300)
+
+
+def _lever_arms(
+    kin: _Kinematics, w: sps.csr_matrix, u: np.ndarray, p: np.ndarray, cols: np.ndarray
 ) -> np.ndarray:
-    """Targets moved to the tangent plane of the surface's nearest vertex where the normals
-    agree; elsewhere the old ones."""
-    _, k = surface.tree.query(pred)  # type: ignore[attr-defined]
-    nk = surface.normals[k]
-    q = pred - nk * np.sum(nk * (pred - surface.vertices[k]), axis=1, keepdims=True)
-    ok = np.sum(nk * pred_normals, axis=1) > np.cos(np.radians(SNAP_MAX_ANGLE))
-    return np.where(ok[:, None], q, old)
+    """a[i, k] = sum_{j in subtree(k)} w_ij (u_ij - p_k), (n, J, 3): a small world rotation
+    ``delta`` of joint k about its pivot moves skinned vertex i by ``delta x a[i, k]``."""
+    n, nj = w.shape
+    ws = (w @ sps.csr_matrix(kin.subtree)).toarray()
+    out = np.empty((n, nj, 3))
+    for d in range(3):
+        m = sps.csr_matrix((w.data * u[:, d], cols, w.indptr), shape=(n, nj))
+        out[:, :, d] = (m @ kin.subtree) - ws * p[None, :, d]
+    return out
+
+
+def _update(
+    kin: _Kinematics, rot: np.ndarray, trans: np.ndarray, rw: np.ndarray, step: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Apply world-frame rotation increments (3 per joint, about its pivot) and a root
+    translation increment to local rotations."""
+    nj = rot.shape[0]
+    d_rot = _quat.rotvec_to_matrix(step[: 3 * nj].reshape(nj, 3))
+    new = np.empty_like(rot)
+    for j in range(nj):
+        k = kin.parents[j]
+        new[j] = d_rot[j] @ rot[j] if k < 0 else rw[k].T @ d_rot[j] @ rw[k] @ rot[j]
+    return new, trans + step[3 * nj :]
+
+
+def _icp_energy(
+    v: np.ndarray,
+    normals: np.ndarray,
+    q: np.ndarray,
+    rho_n: np.ndarray,
+    y: np.ndarray,
+    rho_p: np.ndarray,
+) -> float:
+    e_n = np.sum(rho_n * np.sum(normals * (v - q), axis=1) ** 2)
+    return float(e_n + np.sum(rho_p * np.sum((v - y) ** 2, axis=1)))
+
+
+def _icp(
+    kin: _Kinematics,
+    w: sps.csr_matrix,
+    faces: np.ndarray,
+    y: np.ndarray,
+    surface: Surface,
+    rot: np.ndarray,
+    trans: np.ndarray,
+    rounds: int,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Articulated point-to-plane ICP from (rot, trans).
+
+    Energy: ``sum_i rho_i (n_i . (v_i - q_i))^2 / s_n^2 + sum_i rho'_i |v_i - y_i|^2 / s_p^2``
+    with ``q_i, n_i`` the skinned vertex's closest surface point and normal (pairs whose normals
+    disagree dropped), ``y_i`` the correspondence's target, Cauchy weights ``rho`` and each term
+    divided by its robust variance at the start (``s_n``, ``s_p``: :data:`ROBUST_SCALE` times
+    the robust standard deviation): the surface fixes the skin's normal position, the
+    correspondence only the slides the surface leaves free (inverse-variance weighting: no
+    constant to choose). One Levenberg-Marquardt step per round on :data:`FIT_SAMPLES`
+    vertices, closest points found anew every round.
+    """
+    sample = _sample(w)
+    if sample is None:
+        sample = np.arange(w.shape[0])
+    ws = w[sample]
+    sub = _Kinematics(kin.rest[sample], kin.joints, kin.parents, kin.subtree)
+    ys = y[sample]
+    nj = kin.joints.shape[0]
+    lam = 1e-4
+    s_n = s_p = 0.0
+    eye = np.eye(3)
+    for it in range(rounds):
+        rw, p = _fk(kin, rot, trans)
+        v_full = _skin(kin, w, rw, p)[0]
+        v = v_full[sample]
+        normals, q, ok = surface.closest(v, vertex_normals(v_full, faces)[sample])
+        dn = np.sum(normals * (v - q), axis=1)  # signed distance to the tangent plane
+        dist = np.abs(dn)
+        dp = v - ys
+        if it == 0:
+            s_n = _robust_scale(dist[ok]) if ok.any() else 1.0
+            s_p = _robust_scale(np.linalg.norm(dp, axis=1))
+        rho_n = ok / (1.0 + (dist / s_n) ** 2) / s_n**2
+        rho_p = 1.0 / (1.0 + (np.linalg.norm(dp, axis=1) / s_p) ** 2) / s_p**2
+
+        _, u, _rows, cols, _vals = _skin(sub, ws, rw, p)
+        a = _lever_arms(sub, ws, u, p, cols)  # (s, J, 3)
+        # plane rows: d(n . v)/d delta_k = a_k x n, d/dt = n; point rows: d v_d / d delta_k
+        # = a_k x e_d, d v_d / dt = e_d
+        rows = [np.concatenate([np.cross(a, normals[:, None, :]).reshape(-1, 3 * nj), normals], 1)]
+        res = [dn]
+        wts = [rho_n]
+        for d in range(3):
+            e_d = np.broadcast_to(eye[d], (v.shape[0], 3))
+            rows.append(np.concatenate([np.cross(a, eye[d]).reshape(-1, 3 * nj), e_d], 1))
+            res.append(dp[:, d])
+            wts.append(rho_p)
+        jac = np.concatenate(rows)
+        r = np.concatenate(res)
+        wt = np.concatenate(wts)
+        h = (jac * wt[:, None]).T @ jac
+        g = jac.T @ (wt * r)
+        e0 = _icp_energy(v, normals, q, rho_n, ys, rho_p)
+        scale = np.maximum(np.diag(h), 1e-12 * (np.trace(h) + 1e-300))
+        for _try in range(6):
+            step = np.linalg.solve(h + lam * np.diag(scale), -g)
+            new_rot, new_trans = _update(kin, rot, trans, rw, step)
+            nrw, npos = _fk(kin, new_rot, new_trans)
+            if _icp_energy(_skin(sub, ws, nrw, npos)[0], normals, q, rho_n, ys, rho_p) < e0:
+                rot, trans = new_rot, new_trans
+                lam = max(lam / 10, 1e-9)
+                break
+            lam *= 10
+        else:
+            break
+    return _quat.to_matrix(_quat.from_matrix(rot)), trans
 
 
 def fit_surface(
@@ -312,19 +432,31 @@ def fit_surface(
     iterations: int = FIT_ITERATIONS,
     rounds: int | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`fit_targets`, then ``rounds`` of snapping to ``surface`` and refitting. Returns
-    rotations, translation, residuals and the final targets."""
-    rot, trans, res = fit_targets(kin, w, y, init=init, iterations=iterations)
-    if surface is None:
-        return rot, trans, res, y
-    target = y
-    for _ in range(SNAP_ROUNDS if rounds is None else rounds):
-        pred = target + res
-        target = snap(pred, vertex_normals(pred, faces), surface, y)
-        rot, trans, res = fit_targets(
-            kin, w, target, init=(rot, trans), iterations=min(iterations, REFIT_ITERATIONS)
-        )
-    return rot, trans, res, target
+    """:func:`fit_targets` to the correspondence's targets ``y`` (skipped when ``init`` is
+    given), then ``rounds`` (default :data:`ICP_ROUNDS`) of articulated ICP on ``surface``.
+
+    Returns rotations, translation, residuals against the final targets and those targets:
+    every skinned vertex moved onto the tangent plane of its closest surface point (the
+    correspondence's target where the normals disagree) — the pose's positions the weights
+    are learnt from.
+    """
+    w = sps.csr_matrix(w)
+    w.sum_duplicates()
+    w.sort_indices()
+    if init is None or surface is None:
+        rot, trans, res = fit_targets(kin, w, y, init=init, iterations=iterations)
+        if surface is None:
+            return rot, trans, res, y
+    else:
+        rot, trans = init[0].copy(), init[1].copy()
+    rot, trans = _icp(
+        kin, w, faces, y, surface, rot, trans, ICP_ROUNDS if rounds is None else rounds
+    )
+    rw, p = _fk(kin, rot, trans)
+    v = _skin(kin, w, rw, p)[0]
+    _, q, ok = surface.closest(v, vertex_normals(v, faces))
+    target = np.where(ok[:, None], q, y)
+    return rot, trans, v - target, target
 
 
 def pose_targets(rig: Rig, target: object) -> np.ndarray:
