@@ -13,10 +13,12 @@ from ..mesh import Mesh
 from . import _quat
 from .fit import (
     FIT_ITERATIONS,
+    Surface,
     _cauchy,
     _fk,
     _Kinematics,
     fit_targets,
+    vertex_normals,
 )
 from .model import Rig, _readonly
 from .weights import candidate_joints, heat_weights, one_hot, solve_weights
@@ -203,7 +205,10 @@ def build_rig(
             ref.vertices, ref.faces, hier["heads"], hier["tails"], label, max_influences=k_max
         )
     else:
-        w = _learn_weights(kin, ref.faces, targets, label, nj, k_max, info)
+        surfaces = [
+            Surface.of(m.vertices / np.sqrt(m.area / ref.area), m.faces) for m in analysis.meshes
+        ]
+        w = _learn_weights(kin, ref.faces, targets, surfaces, label, nj, k_max, info)
     info["seconds"] = {"skeleton_joints": t_skel, "weights": time.perf_counter() - t1}
     # the skeleton bone (its first rig joint) of every rig joint: split bones share one
     info["segment_of_joint"] = hier.get("segment", np.arange(nj)).tolist()
@@ -353,6 +358,7 @@ def _learn_weights(
     kin: _Kinematics,
     faces: np.ndarray,
     targets: list[np.ndarray],
+    surfaces: list[Surface],
     label: np.ndarray,
     nj: int,
     k_max: int,
@@ -366,14 +372,19 @@ def _learn_weights(
     history = []
     for _ in range(WEIGHT_ITERATIONS):
         rots, trans, robust, rms = [], [], [], []
+        snapped: list[np.ndarray] = []
         for p in range(y.shape[0]):
+            iters = FIT_ITERATIONS if inits[p] is None else REFIT_ITERATIONS
+            rot, t, res = fit_targets(kin, w, y[p], init=inits[p], iterations=iters)
+            # the fitted skin moved onto the pose's surface (its normal direction only): the
+            # targets the weights are learnt from, then the pose refitted to them
+            pred = y[p] + res
+            _, q, ok = surfaces[p].closest(pred, vertex_normals(pred, faces))
+            target = np.where(ok[:, None], q, y[p])
             rot, t, res = fit_targets(
-                kin,
-                w,
-                y[p],
-                init=inits[p],
-                iterations=FIT_ITERATIONS if inits[p] is None else REFIT_ITERATIONS,
+                kin, w, target, init=(rot, t), iterations=min(iters, REFIT_ITERATIONS)
             )
+            snapped.append(target)
             inits[p] = (rot, t)
             rw, pos = _fk(kin, rot, t)
             rots.append(rw)
@@ -383,7 +394,7 @@ def _learn_weights(
         history.append(float(np.mean(rms)))
         w = solve_weights(
             kin.rest,
-            y,
+            np.stack(snapped),
             np.stack(rots),
             np.stack(trans),
             cand,

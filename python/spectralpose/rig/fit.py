@@ -160,6 +160,31 @@ def fit_targets(
     return rot, trans, v - y
 
 
+def _point_equations(a: np.ndarray, rho: np.ndarray, res: np.ndarray) -> tuple:
+    """Gauss-Newton normal equations (H (3J+3, 3J+3), g (3J+3,)) of ``sum_i rho_i |r_i|^2``
+    over world rotation increments about the pivots and the root translation, from the lever
+    arms ``a`` (n, J, 3) (:func:`_lever_arms`) and residuals ``res`` (n, 3), without forming
+    the Jacobian: d v_i / d delta_k = -[a_ik]x and d v_i / d t = I give
+    H_kl = sum rho ((a_ik . a_il) I - a_il a_ik^T), H_kt = [sum rho a_ik]x, H_tt = sum rho I,
+    g_k = sum rho a_ik x r_i, g_t = sum rho r_i."""
+    n, nj, _ = a.shape
+    af = a.reshape(n, 3 * nj)
+    m = (af * rho[:, None]).T @ af  # (3J, 3J)
+    mb = m.reshape(nj, 3, nj, 3).transpose(0, 2, 1, 3)  # (J, J, 3, 3): M_kl
+    tr = np.trace(mb, axis1=2, axis2=3)
+    hb = tr[:, :, None, None] * np.eye(3) - np.swapaxes(mb, 2, 3)
+    h = np.zeros((3 * nj + 3, 3 * nj + 3))
+    h[: 3 * nj, : 3 * nj] = hb.transpose(0, 2, 1, 3).reshape(3 * nj, 3 * nj)
+    sk = _quat.skew(np.einsum("i,ika->ka", rho, a))  # (J, 3, 3)
+    h[: 3 * nj, 3 * nj :] = sk.reshape(3 * nj, 3)
+    h[3 * nj :, : 3 * nj] = h[: 3 * nj, 3 * nj :].T
+    h[3 * nj :, 3 * nj :] = rho.sum() * np.eye(3)
+    rr = res * rho[:, None]
+    c = (af.T @ rr).reshape(nj, 3, 3)  # sum_i a_ik r_i^T
+    cross = np.stack([c[:, 1, 2] - c[:, 2, 1], c[:, 2, 0] - c[:, 0, 2], c[:, 0, 1] - c[:, 1, 0]], 1)
+    return h, np.concatenate([cross.reshape(-1), rr.sum(axis=0)])
+
+
 def _fit_targets(
     kin: _Kinematics,
     w: sps.csr_matrix,
@@ -192,26 +217,7 @@ def _fit_targets(
         # a[i, k] = sum_{j in subtree(k)} w_ij (u_ij - p_k)
         wu = [sps.csr_matrix((vals * u[:, d], cols, w.indptr), shape=(n, nj)) for d in range(3)]
         a = np.stack([(m @ kin.subtree) - ws * p[None, :, d] for d, m in enumerate(wu)], -1)
-        # Normal equations without forming the Jacobian: d v_i / d delta_k = -[a_ik]x and
-        # d v_i / d t = I give H_kl = sum rho ((a_ik . a_il) I - a_il a_ik^T),
-        # H_kt = [sum rho a_ik]x, H_tt = sum rho I, g_k = sum rho a_ik x r_i, g_t = sum rho r_i.
-        af = a.reshape(n, 3 * nj)
-        m = (af * rho[:, None]).T @ af  # (3J, 3J)
-        mb = m.reshape(nj, 3, nj, 3).transpose(0, 2, 1, 3)  # (J, J, 3, 3): M_kl
-        tr = np.trace(mb, axis1=2, axis2=3)
-        hb = tr[:, :, None, None] * np.eye(3) - np.swapaxes(mb, 2, 3)
-        h = np.zeros((3 * nj + 3, 3 * nj + 3))
-        h[: 3 * nj, : 3 * nj] = hb.transpose(0, 2, 1, 3).reshape(3 * nj, 3 * nj)
-        sk = _quat.skew(np.einsum("i,ika->ka", rho, a))  # (J, 3, 3)
-        h[: 3 * nj, 3 * nj :] = sk.reshape(3 * nj, 3)
-        h[3 * nj :, : 3 * nj] = h[: 3 * nj, 3 * nj :].T
-        h[3 * nj :, 3 * nj :] = rho.sum() * np.eye(3)
-        rr = res * rho[:, None]
-        c = (af.T @ rr).reshape(nj, 3, 3)  # sum_i a_ik r_i^T
-        cross = np.stack(
-            [c[:, 1, 2] - c[:, 2, 1], c[:, 2, 0] - c[:, 0, 2], c[:, 0, 1] - c[:, 1, 0]], 1
-        )
-        g = np.concatenate([cross.reshape(-1), rr.sum(axis=0)])
+        h, g = _point_equations(a, rho, res)
         scale = np.maximum(np.diag(h), 1e-12 * (np.trace(h) + 1e-300))
         improved = False
         for _try in range(6):
@@ -373,7 +379,6 @@ def _icp(
     nj = kin.joints.shape[0]
     lam = 1e-4
     s_n = s_p = 0.0
-    eye = np.eye(3)
     for it in range(rounds):
         rw, p = _fk(kin, rot, trans)
         v_full = _skin(kin, w, rw, p)[0]
@@ -390,21 +395,11 @@ def _icp(
 
         _, u, _rows, cols, _vals = _skin(sub, ws, rw, p)
         a = _lever_arms(sub, ws, u, p, cols)  # (s, J, 3)
-        # plane rows: d(n . v)/d delta_k = a_k x n, d/dt = n; point rows: d v_d / d delta_k
-        # = a_k x e_d, d v_d / dt = e_d
-        rows = [np.concatenate([np.cross(a, normals[:, None, :]).reshape(-1, 3 * nj), normals], 1)]
-        res = [dn]
-        wts = [rho_n]
-        for d in range(3):
-            e_d = np.broadcast_to(eye[d], (v.shape[0], 3))
-            rows.append(np.concatenate([np.cross(a, eye[d]).reshape(-1, 3 * nj), e_d], 1))
-            res.append(dp[:, d])
-            wts.append(rho_p)
-        jac = np.concatenate(rows)
-        r = np.concatenate(res)
-        wt = np.concatenate(wts)
-        h = (jac * wt[:, None]).T @ jac
-        g = jac.T @ (wt * r)
+        # plane rows: d(n . v)/d delta_k = a_k x n, d/dt = n
+        jac = np.concatenate([np.cross(a, normals[:, None, :]).reshape(-1, 3 * nj), normals], 1)
+        h, g = _point_equations(a, rho_p, dp)
+        h += (jac * rho_n[:, None]).T @ jac
+        g += jac.T @ (rho_n * dn)
         e0 = _icp_energy(v, normals, q, rho_n, ys, rho_p)
         scale = np.maximum(np.diag(h), 1e-12 * (np.trace(h) + 1e-300))
         for _try in range(6):
