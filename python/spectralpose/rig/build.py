@@ -202,7 +202,13 @@ def build_rig(
     kin = _Kinematics.of(ref.vertices, hier["heads"], hier["parents"])
     if weights == "heat":
         w = heat_weights(
-            ref.vertices, ref.faces, hier["heads"], hier["tails"], label, max_influences=k_max
+            ref.vertices,
+            ref.faces,
+            hier["heads"],
+            hier["tails"],
+            label,
+            max_influences=k_max,
+            parents=hier["parents"],
         )
     else:
         surfaces = [
@@ -467,6 +473,12 @@ def build_rig_from_mesh(
         )
     label = _fill_labels(mesh.vertices, hier["label"])
     w = heat_weights(
-        mesh.vertices, mesh.faces, hier["heads"], hier["tails"], label, max_influences=k_max
+        mesh.vertices,
+        mesh.faces,
+        hier["heads"],
+        hier["tails"],
+        label,
+        max_influences=k_max,
+        parents=hier["parents"],
     )
     return _make(mesh, hier, w, "heat", {}, None)

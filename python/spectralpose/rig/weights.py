@@ -174,8 +174,15 @@ def heat_weights(
     label: np.ndarray,
     *,
     max_influences: int,
+    parents: np.ndarray | None = None,
 ) -> sps.csr_matrix:
-    """Bone-heat weights (module docstring), (n, J) float64 csr_matrix."""
+    """Bone-heat weights (module docstring), (n, J) float64 csr_matrix.
+
+    With ``parents`` (the joints' hierarchy), a vertex takes heat only from its
+    :func:`candidate_joints` (its own joint, the parent, the nearest child), as the weights
+    learnt from the poses: heat diffuses across a gap between touching limbs, a skin weight
+    must not (measured on the procedural quadrupeds: 3.6-6.6% of the limb vertices took more
+    than 1% of their weight from another limb without this, benchmarks/RESULTS.md, "Rig")."""
     from .. import _igl
 
     n = vertices.shape[0]
@@ -191,6 +198,17 @@ def heat_weights(
     rhs[np.arange(n), label] = mass * h
     w = np.stack([solve(rhs[:, j]) for j in range(nj)], axis=1)
     w = np.maximum(w, 0)
+    if parents is not None:
+        cand = candidate_joints(parents, label, vertices, faces)
+        ok = cand >= 0
+        c = np.where(ok, cand, label[:, None])
+        wc = np.where(ok, np.take_along_axis(w, c, axis=1), 0.0)
+        wc[wc.sum(axis=1) <= 0, 0] = 1.0  # no heat reached it: its own joint's
+        k = min(max_influences, c.shape[1])
+        order = np.argsort(-wc, axis=1)[:, :k]
+        wt = np.take_along_axis(wc, order, axis=1)
+        top = np.take_along_axis(c, order, axis=1)
+        return _csr(wt / wt.sum(axis=1, keepdims=True), top, wt > 0, nj)
     k = min(max_influences, nj)
     top = np.argsort(-w, axis=1)[:, :k]
     wt = np.take_along_axis(w, top, axis=1)
