@@ -96,20 +96,26 @@ def test_heat_rig_figures(name):
     assert mean <= HEAT_BOUNDS[name][0] and p95 <= HEAT_BOUNDS[name][1], (mean, p95)
 
 
-def test_leave_one_pose_out_horse():
-    """Rig from the other poses, the held-out one given as a new unregistered mesh (matched
-    by the rig's own correspondence): two held-out poses, the first and the last (each costs a
-    whole analysis of the other ten: the full leave-one-out is in the README, not in CI)."""
-    meshes = poses("horse")
-    out = []
-    for p in (1, 10):
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            a = analyze_poses([m for i, m in enumerate(meshes) if i != p], jobs=2)
-        rig = build_rig(a)
-        pose = rig.fit_pose(meshes[p])
-        truth = meshes[p].vertices / np.sqrt(meshes[p].area / a.reference.area)
-        out.append(np.linalg.norm(rig.deform(pose) - truth, axis=1) / rig.diagonal)
-    e = np.concatenate(out)
-    print(f"\nhorse leave-one-out (poses 1, 10): mean {e.mean():.4f}")
-    assert e.mean() <= 0.015, e.mean()  # the issue's target; measured 0.0111 (poses 1, 10)
+#: Leave one pose out, mean error of the held-out pose (the first non-reference one; each
+#: costs a whole analysis of the other poses: the full leave-one-out is in
+#: benchmarks/RESULTS.md, "Rig", not in CI). Measured: horse 0.0099 (pose 1; poses 1 and 10
+#: together 0.0104), cat 0.0155 (pose 1; all nine cat poses: see RESULTS.md). The issue's
+#: target is 0.015: the horse meets it (asserted), the cat NOT (bound: measured + 15%).
+LOO_BOUNDS = {"horse": 0.015, "cat": 0.0178}
+
+
+@pytest.mark.parametrize("name", ["horse", "cat"])
+def test_leave_one_pose_out(name):
+    """Rig from the other poses, the held-out one given as a new unregistered mesh (matched by
+    the rig's own correspondence, then fitted by articulated ICP on its surface)."""
+    meshes = poses(name)
+    p = 1
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        a = analyze_poses([m for i, m in enumerate(meshes) if i != p], jobs=2)
+    rig = build_rig(a)
+    pose = rig.fit_pose(meshes[p])
+    truth = meshes[p].vertices / np.sqrt(meshes[p].area / a.reference.area)
+    e = np.linalg.norm(rig.deform(pose) - truth, axis=1) / rig.diagonal
+    print(f"\n{name} leave-one-out (pose {p}): mean {e.mean():.4f}")
+    assert e.mean() <= LOO_BOUNDS[name], e.mean()

@@ -360,12 +360,11 @@ def _limb_of(figure) -> np.ndarray:
     return limb
 
 
-def test_pose_weights_stay_on_their_limb(rig, figures):
-    _check_weights(rig, 4)
-    fig = figures[0]
+def _bleed(rig: Rig, fig) -> np.ndarray:
+    """Per limb vertex of the figure's rest pose, the weight it takes from joints of another
+    limb (each rig joint's limb: the true limb of most of the vertices it carries most of)."""
     limb = _limb_of(fig)[fig.bone_of_vertex]  # true limb of every rest vertex
     own = np.asarray(rig.weights.argmax(axis=1)).ravel()
-    # each rig joint's limb: the true limb of most of the vertices it carries most of
     joint_limb = np.array(
         [
             np.bincount(limb[own == j] + 1).argmax() - 1 if np.any(own == j) else -1
@@ -375,11 +374,25 @@ def test_pose_weights_stay_on_their_limb(rig, figures):
     w = rig.weights.tocoo()
     other = (joint_limb[w.col] >= 0) & (limb[w.row] >= 0) & (joint_limb[w.col] != limb[w.row])
     bleed = np.bincount(w.row, w.data * other, minlength=rig.n_vertices)
-    on_limb = limb >= 0
-    # measured: mean 0.31%, 1.8% of the limb vertices above 1% (a hind leg's vertices that the
-    # skeleton puts in the hip bone, blending with the other leg's); margin x3 / x1.6
-    assert bleed[on_limb].mean() < 0.01, bleed[on_limb].mean()
-    assert np.mean(bleed[on_limb] > 0.01) < 0.03, np.mean(bleed[on_limb] > 0.01)
+    return bleed[limb >= 0]
+
+
+def test_pose_weights_stay_on_their_limb(rig, analysis, figures):
+    _check_weights(rig, 4)
+    bleed = _bleed(rig, figures[0])
+    print(f"\nposes: bleed mean {bleed.mean():.4f}, above 1% {np.mean(bleed > 0.01):.4f}")
+    # measured: mean 0.03%, 0.35% of the limb vertices above 1% (seed 0; seeds 1 and 2: 0.61% /
+    # 3.3% and 0.00% / 0.15%: a hind leg's vertices that the skeleton puts in the hip bone, or
+    # in the other leg's upper bone, blending there); bounds kept from the first release
+    assert bleed.mean() < 0.01, bleed.mean()
+    assert np.mean(bleed > 0.01) < 0.03, np.mean(bleed > 0.01)
+    # bone heat on the same skeleton, restricted to the same candidate joints: measured mean
+    # 0.26%, 2.5% above 1% (seed 0; without the restriction 0.22% / 5.2%, benchmarks/RESULTS.md,
+    # "Rig"); the same bounds
+    bleed = _bleed(build_rig(analysis, weights="heat"), figures[0])
+    print(f"heat: bleed mean {bleed.mean():.4f}, above 1% {np.mean(bleed > 0.01):.4f}")
+    assert bleed.mean() < 0.01, bleed.mean()
+    assert np.mean(bleed > 0.01) < 0.03, np.mean(bleed > 0.01)
 
 
 def test_pose_rig_reproduces_its_poses(rig, analysis, figures):
@@ -490,3 +503,30 @@ def test_a_bone_the_poses_bend_is_split_in_its_middle():
     assert out["segment"].tolist() == [0, 1, 1]  # one skeleton bone, two rig joints
     same, same_label = _split_bending_bones(x, np.stack(moved), label, hier)
     assert same is hier and np.array_equal(same_label, label)
+
+
+def test_icp_undoes_a_correspondence_slide():
+    """Targets slid along the surface (each vertex matched to the vertex 0.1 further along the
+    tube, the rest of a correspondence's typical slide, all in one direction): the fit to the
+    targets inherits the slide; the articulated ICP on the target's surface removes more than
+    half of it (measured: 0.0326 -> 0.0130 of the diagonal, mean error against the true
+    positions, reached in 5 rounds: the correspondence prior keeps the rest, as it must where
+    the surface leaves a slide free)."""
+    from scipy.spatial import cKDTree
+
+    from spectralpose.rig.fit import Surface, _Kinematics, fit_surface, fit_targets
+
+    rig = _tube_rig()
+    pose = rig.rest_pose().rotated("tip", [1.0, 0, 0], 40).rotated("root", [0, 1.0, 0], 20)
+    truth = rig.deform(pose)
+    x = rig.rest_vertices
+    _, k = cKDTree(x).query(x + [0, 0, 0.1])  # the vertex 0.1 further along z
+    y = truth[k]
+    kin = _Kinematics.of(x, rig.joint_positions, rig.parents)
+    _, _, res = fit_targets(kin, rig.weights, y)
+    before = np.linalg.norm(y + res - truth, axis=1).mean() / rig.diagonal
+    rot, trans, _, _ = fit_surface(kin, rig.weights, rig.faces, y, Surface.of(truth, rig.faces))
+    fitted = Pose(_quat.from_matrix(rot), trans, rig.joint_names)
+    after = np.linalg.norm(rig.deform(fitted) - truth, axis=1).mean() / rig.diagonal
+    assert after < 0.5 * before, (before, after)
+    assert after < 0.02, after

@@ -224,7 +224,13 @@ def build_rig(
 
 #: A bone is split at its middle (a new joint there) when two rigid pieces leave less than
 #: this fraction of the squared residual one rigid piece leaves over the poses: the poses bend
-#: it (a spine) where the skeleton showed no joint.
+#: it (a spine) where the skeleton showed no joint. Read as a signal-to-noise ratio: with a
+#: bend that displaces the bone's vertices by b (RMS) on top of the correspondence's noise
+#: sigma (which both fits leave), parts / whole = sigma^2 / (sigma^2 + b^2), so 0.8 splits
+#: where b > sigma / 2. A TUNED constant (swept on the Sumner horse and cat, issue 12): a
+#: bend-angle criterion (the joints' DEFAULT_MIN_BEND on the halves' rigid fits) was tried
+#: and rejected, the halves of a thin bone give meaningless relative rotations (up to 179
+#: degrees on rigid leg pieces); see benchmarks/RESULTS.md, "Rig".
 SPLIT_RATIO = 0.8
 
 
