@@ -10,7 +10,8 @@ is built from timed in the same run (the targets are ratios to it):
 * ``correspondence`` / ``fit_new_pose``: a pose the analysis never saw (horse-10, held out:
   the analysis uses the reference and horse-01..09) matched to the reference
   (``pose_targets``: its spectrum, Shape-DNA check, spectral map), and ``fit_pose`` of the
-  same mesh (correspondence + fit); the fit alone is the difference;
+  same mesh (correspondence + fit to its targets + articulated ICP on its surface); the fit
+  alone is the difference;
 * ``export``: ``save_gltf`` (61-frame animation) + ``save_bvh`` of the rig.
 """
 
@@ -21,9 +22,9 @@ import warnings
 from pathlib import Path
 
 import pytest
-from spectralpose.analysis import analyze_poses
 
 from spectralpose import MeshQualityWarning, load_mesh
+from spectralpose.pose.analysis import analyze_poses
 from spectralpose.rig import build_rig, interpolate, pose_targets, save_bvh, save_gltf
 
 DATA = Path(
@@ -111,5 +112,6 @@ def test_ratios():
     print(
         f"\nbuild_rig / analysis = {m['build_rig'] / m['analysis']:.2f} (target <= 0.5); "
         f"fit after correspondence = {fit:.3f} s, / correspondence = "
-        f"{fit / m['correspondence']:.2f} (target <= 0.1); export = {m.get('export', 0):.3f} s"
+        f"{fit / m['correspondence']:.2f}, / analysis = {fit / m['analysis']:.3f} (target <= 0.1 "
+        f"of the analysis); export = {m.get('export', 0):.3f} s (target <= 1 s)"
     )

@@ -22,15 +22,18 @@ from tests.conftest import require_data
 
 pytestmark = pytest.mark.realdata
 
-# Measured with this file (mean / p95 of the diagonal), bones split where the poses bend them
-# (build.SPLIT_RATIO 0.8: horse 26 -> 31 joints, cat 20 -> 24): weights="poses" horse
-# 0.0111 / 0.0293, cat 0.0137 / 0.0340; weights="heat" horse 0.0110 / 0.0297, cat 0.0143 /
-# 0.0345 (without the splits: horse 0.0117 / 0.0310, cat 0.0148 / 0.0358); the
-# correspondence's own matched positions: horse 0.0122 / 0.0332, cat 0.0136 / 0.0312.
-# Bounds: measured + 15%. The targets (mean <= 1.0%, p95 <= 3%): horse p95 met, the
-# means and the cat's p95 NOT yet.
-BOUNDS = {"horse": (0.0128, 0.0337), "cat": (0.0158, 0.0391)}
-HEAT_BOUNDS = {"horse": (0.0127, 0.0342), "cat": (0.0164, 0.0397)}
+# Measured with this file (mean / p95 of the diagonal; benchmarks/RESULTS.md, "Rig"), bones
+# split where the poses bend them (build.SPLIT_RATIO: horse 26 -> 31 joints, cat 20 -> 24),
+# every pose fitted by articulated point-to-plane ICP on its own surface from the fit to the
+# correspondence (rig.fit.ICP_ROUNDS): weights="poses" horse 0.0106 / 0.0295, cat 0.0130 /
+# 0.0350 (before the ICP, with three tangent-plane snaps: horse 0.0111 / 0.0293, cat 0.0137 /
+# 0.0340); weights="heat" (restricted to each vertex's candidate joints: no cross-limb heat)
+# horse 0.0109 / 0.0309, cat 0.0144 / 0.0376 (unrestricted: 0.0101 / 0.0289, 0.0140 /
+# 0.0360); the correspondence's own matched positions: horse 0.0122 / 0.0332, cat 0.0136 /
+# 0.0312. Bounds: measured + 15%. The targets (mean <= 1.0%, p95 <= 3%): horse p95
+# met, the means and the cat's p95 NOT yet.
+BOUNDS = {"horse": (0.0122, 0.0339), "cat": (0.0150, 0.0403)}
+HEAT_BOUNDS = {"horse": (0.0125, 0.0355), "cat": (0.0166, 0.0432)}
 
 
 @cache
