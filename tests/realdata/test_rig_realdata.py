@@ -101,9 +101,10 @@ def test_heat_rig_figures(name):
 
 #: Leave one pose out, mean error of the held-out pose (the first non-reference one; each
 #: costs a whole analysis of the other poses: the full leave-one-out is in
-#: benchmarks/RESULTS.md, "Rig", not in CI). Measured: horse 0.0099 (pose 1; poses 1 and 10
-#: together 0.0104), cat 0.0155 (pose 1; all nine cat poses: see RESULTS.md). The issue's
-#: target is 0.015: the horse meets it (asserted), the cat NOT (bound: measured + 15%).
+#: benchmarks/RESULTS.md, "Rig", not in CI). Measured: horse 0.0130 (pose 1; poses 1 and 10
+#: together 0.0105), cat 0.0155 (pose 1; all nine cat poses held out in turn 0.0136). The
+#: issue's target is 0.015: the horse's pose 1 meets it (asserted), the cat's pose 1 NOT (bound:
+#: measured + 15%; its full leave-one-out does).
 LOO_BOUNDS = {"horse": 0.015, "cat": 0.0178}
 
 
