@@ -233,6 +233,14 @@ def build_rig(
 #: degrees on rigid leg pieces); see benchmarks/RESULTS.md, "Rig".
 SPLIT_RATIO = 0.8
 
+#: Where along a bone (fraction of the way from its head to its tail) a split may go: the place
+#: whose two rigid pieces leave the least residual. Thirds: the coarsest grid that can put a
+#: joint off the middle (a leg's leaf bone bends at its distal third, the ankle); the new
+#: pivot is then moved to where the poses put it (:func:`_pivots`). A finer grid (eighths from
+#: 1/4 to 3/4) changed the Sumner figures by <= 0.01 points of the mean (benchmarks/RESULTS.md,
+#: "Rig"); the middle alone left 0.05-0.12 points more.
+SPLIT_AT = (1 / 3, 1 / 2, 2 / 3)
+
 
 def _rigid_residual(xs: np.ndarray, ys: np.ndarray) -> float:
     """Sum over the poses of the squared residual of the best rigid motion xs -> ys[p]."""
@@ -248,9 +256,10 @@ def _rigid_residual(xs: np.ndarray, ys: np.ndarray) -> float:
 def _split_bending_bones(
     x: np.ndarray, y: np.ndarray, label: np.ndarray, hier: dict
 ) -> tuple[dict, np.ndarray]:
-    """:data:`SPLIT_RATIO` test on every bone; split bones get a joint at their middle, which
-    takes the far half's vertices and the children hanging there. Parents stay first;
-    ``segment`` gives each joint's skeleton bone (as the index of its first joint)."""
+    """:data:`SPLIT_RATIO` test on every bone at the best of :data:`SPLIT_AT`; split bones get a
+    joint there, which takes the far part's vertices and the children hanging there. Parents
+    stay first; ``segment`` gives each joint's skeleton bone (as the index of its first
+    joint)."""
     heads, tails = hier["heads"].copy(), hier["tails"].copy()
     parents, names = list(hier["parents"]), list(hier["names"])
     label = label.copy()
@@ -263,22 +272,29 @@ def _split_bending_bones(
         if sel.size < 24 or length2 <= 0:
             continue
         t = (x[sel] - heads[j]) @ axis / length2
-        far = t > 0.5
-        if far.sum() < 12 or (~far).sum() < 12:
+        best = None
+        for at in SPLIT_AT:
+            far = t > at
+            if far.sum() < 12 or (~far).sum() < 12:
+                continue
+            parts = _rigid_residual(x[sel[far]], y[:, sel[far]]) + _rigid_residual(
+                x[sel[~far]], y[:, sel[~far]]
+            )
+            if best is None or parts < best[0]:
+                best = (parts, at, far)
+        if best is None:
             continue
+        parts, at, far = best
         whole = _rigid_residual(x[sel], y[:, sel])
-        parts = _rigid_residual(x[sel[far]], y[:, sel[far]]) + _rigid_residual(
-            x[sel[~far]], y[:, sel[~far]]
-        )
         if parts >= SPLIT_RATIO * whole or whole <= 1e-12 * y.shape[0] * sel.size * length2:
             continue  # (the second: a motion rigid to round-off)
         new = len(names)
-        mid = heads[j] + 0.5 * axis
+        mid = heads[j] + at * axis
         heads = np.vstack([heads, mid])
         tails = np.vstack([tails, tails[j]])
         tails[j] = mid
         for c in range(nj):
-            if parents[c] == j and (heads[c] - hier["heads"][j]) @ axis / length2 > 0.5:
+            if parents[c] == j and (heads[c] - hier["heads"][j]) @ axis / length2 > at:
                 parents[c] = new
         parents.append(j)
         origin.append(j)
