@@ -23,17 +23,17 @@ from tests.conftest import require_data
 pytestmark = pytest.mark.realdata
 
 # Measured with this file (mean / p95 of the diagonal; benchmarks/RESULTS.md, "Rig"), bones
-# split where the poses bend them (build.SPLIT_RATIO: horse 26 -> 31 joints, cat 20 -> 24),
-# every pose fitted by articulated point-to-plane ICP on its own surface from the fit to the
-# correspondence (rig.fit.ICP_ROUNDS): weights="poses" horse 0.0106 / 0.0295, cat 0.0130 /
-# 0.0350 (before the ICP, with three tangent-plane snaps: horse 0.0111 / 0.0293, cat 0.0137 /
-# 0.0340); weights="heat" (restricted to each vertex's candidate joints: no cross-limb heat)
-# horse 0.0109 / 0.0309, cat 0.0144 / 0.0376 (unrestricted: 0.0101 / 0.0289, 0.0140 /
-# 0.0360); the correspondence's own matched positions: horse 0.0122 / 0.0332, cat 0.0136 /
-# 0.0312. Bounds: measured + 15%. The issue's targets (mean <= 1.0%, p95 <= 3%): horse p95
-# met, the means and the cat's p95 NOT yet.
-BOUNDS = {"horse": (0.0122, 0.0339), "cat": (0.0150, 0.0403)}
-HEAT_BOUNDS = {"horse": (0.0125, 0.0355), "cat": (0.0166, 0.0432)}
+# split where the poses bend them (build.SPLIT_RATIO, at the best of build.SPLIT_AT: horse
+# 26 -> 33 joints, cat 20 -> 27), every pose fitted by articulated point-to-plane ICP on its
+# own surface from the fit to the correspondence (rig.fit.ICP_ROUNDS): weights="poses" horse
+# 0.0100 / 0.0291, cat 0.0118 / 0.0342 (the first release, middle splits and three
+# tangent-plane snaps: horse 0.0111 / 0.0293, cat 0.0137 / 0.0340); weights="heat"
+# (restricted to each vertex's candidate joints: no cross-limb heat) horse 0.0102 / 0.0290,
+# cat 0.0136 / 0.0371; the correspondence's own matched positions: horse 0.0122 / 0.0332, cat
+# 0.0136 / 0.0312. Bounds: measured + 15%. The issue's targets (mean <= 1.0%, p95 <= 3%): the
+# horse at the mean's target (0.0100) and under the p95's, the cat NOT yet.
+BOUNDS = {"horse": (0.0115, 0.0335), "cat": (0.0136, 0.0393)}
+HEAT_BOUNDS = {"horse": (0.0117, 0.0334), "cat": (0.0156, 0.0427)}
 
 
 @cache
@@ -101,11 +101,10 @@ def test_heat_rig_figures(name):
 
 #: Leave one pose out, mean error of the held-out pose (the first non-reference one; each
 #: costs a whole analysis of the other poses: the full leave-one-out is in
-#: benchmarks/RESULTS.md, "Rig", not in CI). Measured: horse 0.0130 (pose 1; poses 1 and 10
-#: together 0.0105), cat 0.0155 (pose 1; all nine cat poses held out in turn 0.0136). The
-#: issue's target is 0.015: the horse's pose 1 meets it (asserted), the cat's pose 1 NOT (bound:
-#: measured + 15%; its full leave-one-out does).
-LOO_BOUNDS = {"horse": 0.015, "cat": 0.0178}
+#: benchmarks/RESULTS.md, "Rig", not in CI). Measured: horse 0.0120, cat 0.0142 (pose 1; all
+#: nine cat poses held out in turn: see RESULTS.md). The issue's target, 0.015, is asserted
+#: for both (a margin of 25% and 6%).
+LOO_BOUNDS = {"horse": 0.015, "cat": 0.015}
 
 
 @pytest.mark.parametrize("name", ["horse", "cat"])
