@@ -381,14 +381,14 @@ def test_pose_weights_stay_on_their_limb(rig, analysis, figures):
     _check_weights(rig, 4)
     bleed = _bleed(rig, figures[0])
     print(f"\nposes: bleed mean {bleed.mean():.4f}, above 1% {np.mean(bleed > 0.01):.4f}")
-    # measured: mean 0.03%, 0.35% of the limb vertices above 1% (seed 0; seeds 1 and 2: 0.61% /
-    # 3.3% and 0.00% / 0.15%: a hind leg's vertices that the skeleton puts in the hip bone, or
+    # measured: mean 0.18%, 1.2% of the limb vertices above 1% (seed 0; seeds 1 and 2: 0.35% /
+    # 1.8% and 0.11% / 0.9%: a hind leg's vertices that the skeleton puts in the hip bone, or
     # in the other leg's upper bone, blending there); bounds kept from the first release
     assert bleed.mean() < 0.01, bleed.mean()
     assert np.mean(bleed > 0.01) < 0.03, np.mean(bleed > 0.01)
     # bone heat on the same skeleton, restricted to the same candidate joints: measured mean
-    # 0.26%, 2.5% above 1% (seed 0; without the restriction 0.22% / 5.2%, benchmarks/RESULTS.md,
-    # "Rig"); the same bounds
+    # 0.10%, 2.5% above 1% (seed 0; without the restriction 5.2% above 1%,
+    # benchmarks/RESULTS.md, "Rig"); the same bounds
     bleed = _bleed(build_rig(analysis, weights="heat"), figures[0])
     print(f"heat: bleed mean {bleed.mean():.4f}, above 1% {np.mean(bleed > 0.01):.4f}")
     assert bleed.mean() < 0.01, bleed.mean()
