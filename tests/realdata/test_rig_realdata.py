@@ -22,15 +22,18 @@ from tests.conftest import require_data
 
 pytestmark = pytest.mark.realdata
 
-# Measured with this file (mean / p95 of the diagonal), bones split where the poses bend them
-# (build.SPLIT_RATIO 0.8: horse 26 -> 31 joints, cat 20 -> 24): weights="poses" horse
-# 0.0111 / 0.0293, cat 0.0137 / 0.0340; weights="heat" horse 0.0110 / 0.0297, cat 0.0143 /
-# 0.0345 (without the splits: horse 0.0117 / 0.0310, cat 0.0148 / 0.0358); the
-# correspondence's own matched positions: horse 0.0122 / 0.0332, cat 0.0136 / 0.0312.
-# Bounds: measured + 15%. The issue's targets (mean <= 1.0%, p95 <= 3%): horse p95 met, the
-# means and the cat's p95 NOT yet.
-BOUNDS = {"horse": (0.0128, 0.0337), "cat": (0.0158, 0.0391)}
-HEAT_BOUNDS = {"horse": (0.0127, 0.0342), "cat": (0.0164, 0.0397)}
+# Measured with this file (mean / p95 of the diagonal; benchmarks/RESULTS.md, "Rig"), bones
+# split where the poses bend them (build.SPLIT_RATIO, at the best of build.SPLIT_AT: horse
+# 26 -> 33 joints, cat 20 -> 27), every pose fitted by articulated point-to-plane ICP on its
+# own surface from the fit to the correspondence (rig.fit.ICP_ROUNDS): weights="poses" horse
+# 0.0100 / 0.0291, cat 0.0118 / 0.0342 (the first release, middle splits and three
+# tangent-plane snaps: horse 0.0111 / 0.0293, cat 0.0137 / 0.0340); weights="heat"
+# (restricted to each vertex's candidate joints: no cross-limb heat) horse 0.0102 / 0.0290,
+# cat 0.0136 / 0.0371; the correspondence's own matched positions: horse 0.0122 / 0.0332, cat
+# 0.0136 / 0.0312. Bounds: measured + 15%. The issue's targets (mean <= 1.0%, p95 <= 3%): the
+# horse at the mean's target (0.0100) and under the p95's, the cat NOT yet.
+BOUNDS = {"horse": (0.0115, 0.0335), "cat": (0.0136, 0.0393)}
+HEAT_BOUNDS = {"horse": (0.0117, 0.0334), "cat": (0.0156, 0.0427)}
 
 
 @cache
@@ -96,20 +99,26 @@ def test_heat_rig_figures(name):
     assert mean <= HEAT_BOUNDS[name][0] and p95 <= HEAT_BOUNDS[name][1], (mean, p95)
 
 
-def test_leave_one_pose_out_horse():
-    """Rig from the other poses, the held-out one given as a new unregistered mesh (matched
-    by the rig's own correspondence): two held-out poses, the first and the last (each costs a
-    whole analysis of the other ten: the full leave-one-out is in the README, not in CI)."""
-    meshes = poses("horse")
-    out = []
-    for p in (1, 10):
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            a = analyze_poses([m for i, m in enumerate(meshes) if i != p], jobs=2)
-        rig = build_rig(a)
-        pose = rig.fit_pose(meshes[p])
-        truth = meshes[p].vertices / np.sqrt(meshes[p].area / a.reference.area)
-        out.append(np.linalg.norm(rig.deform(pose) - truth, axis=1) / rig.diagonal)
-    e = np.concatenate(out)
-    print(f"\nhorse leave-one-out (poses 1, 10): mean {e.mean():.4f}")
-    assert e.mean() <= 0.015, e.mean()  # the issue's target; measured 0.0111 (poses 1, 10)
+#: Leave one pose out, mean error of the held-out pose (the first non-reference one; each
+#: costs a whole analysis of the other poses: the full leave-one-out is in
+#: benchmarks/RESULTS.md, "Rig", not in CI). Measured: horse 0.0120, cat 0.0142 (pose 1; all
+#: nine cat poses held out in turn: see RESULTS.md). The issue's target, 0.015, is asserted
+#: for both (a margin of 25% and 6%).
+LOO_BOUNDS = {"horse": 0.015, "cat": 0.015}
+
+
+@pytest.mark.parametrize("name", ["horse", "cat"])
+def test_leave_one_pose_out(name):
+    """Rig from the other poses, the held-out one given as a new unregistered mesh (matched by
+    the rig's own correspondence, then fitted by articulated ICP on its surface)."""
+    meshes = poses(name)
+    p = 1
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        a = analyze_poses([m for i, m in enumerate(meshes) if i != p], jobs=2)
+    rig = build_rig(a)
+    pose = rig.fit_pose(meshes[p])
+    truth = meshes[p].vertices / np.sqrt(meshes[p].area / a.reference.area)
+    e = np.linalg.norm(rig.deform(pose) - truth, axis=1) / rig.diagonal
+    print(f"\n{name} leave-one-out (pose {p}): mean {e.mean():.4f}")
+    assert e.mean() <= LOO_BOUNDS[name], e.mean()

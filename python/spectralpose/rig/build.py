@@ -13,12 +13,12 @@ from ..mesh import Mesh
 from . import _quat
 from .fit import (
     FIT_ITERATIONS,
-    REFIT_ITERATIONS,
     Surface,
     _cauchy,
     _fk,
     _Kinematics,
-    fit_surface,
+    fit_targets,
+    vertex_normals,
 )
 from .model import Rig, _readonly
 from .weights import candidate_joints, heat_weights, one_hot, solve_weights
@@ -30,6 +30,10 @@ WeightMethod = Literal["poses", "heat"]
 #: Alternations of (fit every pose's joint rotations, solve the weights) for
 #: ``weights="poses"``.
 WEIGHT_ITERATIONS = 3
+
+#: Gauss-Newton iterations of each refit in the later alternations (each starts from the
+#: previous alternation's pose).
+REFIT_ITERATIONS = 5
 
 
 def _hierarchy(skel: object, joints: object) -> dict:
@@ -198,13 +202,19 @@ def build_rig(
     kin = _Kinematics.of(ref.vertices, hier["heads"], hier["parents"])
     if weights == "heat":
         w = heat_weights(
-            ref.vertices, ref.faces, hier["heads"], hier["tails"], label, max_influences=k_max
+            ref.vertices,
+            ref.faces,
+            hier["heads"],
+            hier["tails"],
+            label,
+            max_influences=k_max,
+            parents=hier["parents"],
         )
     else:
         surfaces = [
             Surface.of(m.vertices / np.sqrt(m.area / ref.area), m.faces) for m in analysis.meshes
         ]
-        w = _learn_weights(kin, hier["tails"], ref.faces, targets, surfaces, label, nj, k_max, info)
+        w = _learn_weights(kin, ref.faces, targets, surfaces, label, nj, k_max, info)
     info["seconds"] = {"skeleton_joints": t_skel, "weights": time.perf_counter() - t1}
     # the skeleton bone (its first rig joint) of every rig joint: split bones share one
     info["segment_of_joint"] = hier.get("segment", np.arange(nj)).tolist()
@@ -214,8 +224,22 @@ def build_rig(
 
 #: A bone is split at its middle (a new joint there) when two rigid pieces leave less than
 #: this fraction of the squared residual one rigid piece leaves over the poses: the poses bend
-#: it (a spine) where the skeleton showed no joint.
+#: it (a spine) where the skeleton showed no joint. Read as a signal-to-noise ratio: with a
+#: bend that displaces the bone's vertices by b (RMS) on top of the correspondence's noise
+#: sigma (which both fits leave), parts / whole = sigma^2 / (sigma^2 + b^2), so 0.8 splits
+#: where b > sigma / 2. A TUNED constant (swept on the Sumner horse and cat, issue 12): a
+#: bend-angle criterion (the joints' DEFAULT_MIN_BEND on the halves' rigid fits) was tried
+#: and rejected, the halves of a thin bone give meaningless relative rotations (up to 179
+#: degrees on rigid leg pieces); see benchmarks/RESULTS.md, "Rig".
 SPLIT_RATIO = 0.8
+
+#: Where along a bone (fraction of the way from its head to its tail) a split may go: the place
+#: whose two rigid pieces leave the least residual. Thirds: the coarsest grid that can put a
+#: joint off the middle (a leg's leaf bone bends at its distal third, the ankle); the new
+#: pivot is then moved to where the poses put it (:func:`_pivots`). A finer grid (eighths from
+#: 1/4 to 3/4) changed the Sumner figures by <= 0.01 points of the mean (benchmarks/RESULTS.md,
+#: "Rig"); the middle alone left 0.05-0.12 points more.
+SPLIT_AT = (1 / 3, 1 / 2, 2 / 3)
 
 
 def _rigid_residual(xs: np.ndarray, ys: np.ndarray) -> float:
@@ -232,9 +256,10 @@ def _rigid_residual(xs: np.ndarray, ys: np.ndarray) -> float:
 def _split_bending_bones(
     x: np.ndarray, y: np.ndarray, label: np.ndarray, hier: dict
 ) -> tuple[dict, np.ndarray]:
-    """:data:`SPLIT_RATIO` test on every bone; split bones get a joint at their middle, which
-    takes the far half's vertices and the children hanging there. Parents stay first;
-    ``segment`` gives each joint's skeleton bone (as the index of its first joint)."""
+    """:data:`SPLIT_RATIO` test on every bone at the best of :data:`SPLIT_AT`; split bones get a
+    joint there, which takes the far part's vertices and the children hanging there. Parents
+    stay first; ``segment`` gives each joint's skeleton bone (as the index of its first
+    joint)."""
     heads, tails = hier["heads"].copy(), hier["tails"].copy()
     parents, names = list(hier["parents"]), list(hier["names"])
     label = label.copy()
@@ -247,22 +272,29 @@ def _split_bending_bones(
         if sel.size < 24 or length2 <= 0:
             continue
         t = (x[sel] - heads[j]) @ axis / length2
-        far = t > 0.5
-        if far.sum() < 12 or (~far).sum() < 12:
+        best = None
+        for at in SPLIT_AT:
+            far = t > at
+            if far.sum() < 12 or (~far).sum() < 12:
+                continue
+            parts = _rigid_residual(x[sel[far]], y[:, sel[far]]) + _rigid_residual(
+                x[sel[~far]], y[:, sel[~far]]
+            )
+            if best is None or parts < best[0]:
+                best = (parts, at, far)
+        if best is None:
             continue
+        parts, at, far = best
         whole = _rigid_residual(x[sel], y[:, sel])
-        parts = _rigid_residual(x[sel[far]], y[:, sel[far]]) + _rigid_residual(
-            x[sel[~far]], y[:, sel[~far]]
-        )
         if parts >= SPLIT_RATIO * whole or whole <= 1e-12 * y.shape[0] * sel.size * length2:
             continue  # (the second: a motion rigid to round-off)
         new = len(names)
-        mid = heads[j] + 0.5 * axis
+        mid = heads[j] + at * axis
         heads = np.vstack([heads, mid])
         tails = np.vstack([tails, tails[j]])
         tails[j] = mid
         for c in range(nj):
-            if parents[c] == j and (heads[c] - hier["heads"][j]) @ axis / length2 > 0.5:
+            if parents[c] == j and (heads[c] - hier["heads"][j]) @ axis / length2 > at:
                 parents[c] = new
         parents.append(j)
         origin.append(j)
@@ -352,10 +384,9 @@ def _tails(heads: np.ndarray, tails: np.ndarray, parents: np.ndarray) -> np.ndar
 
 def _learn_weights(
     kin: _Kinematics,
-    tails: np.ndarray,
     faces: np.ndarray,
     targets: list[np.ndarray],
-    surfaces: list[Surface] | None,
+    surfaces: list[Surface],
     label: np.ndarray,
     nj: int,
     k_max: int,
@@ -368,20 +399,20 @@ def _learn_weights(
     inits: list = [None] * y.shape[0]
     history = []
     for _ in range(WEIGHT_ITERATIONS):
-        rots, trans, robust, rms, snapped = [], [], [], [], []
+        rots, trans, robust, rms = [], [], [], []
+        snapped: list[np.ndarray] = []
         for p in range(y.shape[0]):
-            surface = None if surfaces is None else surfaces[p]
-            rot, t, res, yp = fit_surface(
-                kin,
-                w,
-                faces,
-                y[p],
-                surface,
-                init=inits[p],
-                rounds=1,
-                iterations=FIT_ITERATIONS if inits[p] is None else REFIT_ITERATIONS,
+            iters = FIT_ITERATIONS if inits[p] is None else REFIT_ITERATIONS
+            rot, t, res = fit_targets(kin, w, y[p], init=inits[p], iterations=iters)
+            # the fitted skin moved onto the pose's surface (its normal direction only): the
+            # targets the weights are learnt from, then the pose refitted to them
+            pred = y[p] + res
+            _, q, ok = surfaces[p].closest(pred, vertex_normals(pred, faces))
+            target = np.where(ok[:, None], q, y[p])
+            rot, t, res = fit_targets(
+                kin, w, target, init=(rot, t), iterations=min(iters, REFIT_ITERATIONS)
             )
-            snapped.append(yp)
+            snapped.append(target)
             inits[p] = (rot, t)
             rw, pos = _fk(kin, rot, t)
             rots.append(rw)
@@ -464,6 +495,12 @@ def build_rig_from_mesh(
         )
     label = _fill_labels(mesh.vertices, hier["label"])
     w = heat_weights(
-        mesh.vertices, mesh.faces, hier["heads"], hier["tails"], label, max_influences=k_max
+        mesh.vertices,
+        mesh.faces,
+        hier["heads"],
+        hier["tails"],
+        label,
+        max_influences=k_max,
+        parents=hier["parents"],
     )
     return _make(mesh, hier, w, "heat", {}, None)
