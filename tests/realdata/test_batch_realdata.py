@@ -36,6 +36,10 @@ BAD_IN_CLASS = {
     "13.off": "InvalidMeshError",  # non-manifold edge
     "14.off": "InvalidMeshError",  # NaN coordinate
 }
+#: Princeton score (Rand index of the rig's bones, or of the rigid parts where no rig is built)
+#: per class: measured with this file (2026-12-21: human 0.876, octopus 0.747, teddy 0.823,
+#: hand 0.785, plier 0.927; benchmarks/RESULTS.md, "## Batch") minus 0.03.
+RAND_FLOOR = {"human": 0.846, "octopus": 0.717, "teddy": 0.793, "hand": 0.755, "plier": 0.897}
 #: A class made of one garbage file only (381-400: fourleg): its item fails.
 BAD_ALONE = "381.off"
 
@@ -135,7 +139,8 @@ def test_shrec07_batch_items_bad_files_and_ground_truth(reference_run):
         assert doc["kind"] == "model" and len(doc["inputs"]) == n
         seg = doc["summary"]["segmentation"]
         assert seg is not None and seg["n_poses"] == n  # Princeton ground truth picked up
-        assert 0.0 < seg["rand_index_mean"] <= 1.0
+        print(f"Rand index {item}: {seg['rand_index_mean']:.3f}")
+        assert seg["rand_index_mean"] >= RAND_FLOOR[item], (item, seg["rand_index_mean"])
         assert doc["summary"]["skeleton"] is not None
         # a class holds different models: each file's up is decided alone, never shared
         assert len(doc["summary"]["orientation"]) == n
