@@ -53,3 +53,75 @@ def test_two_schedules_return_the_winners_own_map():
     np.testing.assert_array_equal(both.match, alone.match)
     np.testing.assert_array_equal(both.functional_map, alone.functional_map)
     assert both.distortion == alone.distortion
+
+
+@pytest.fixture(scope="module")
+def quadruped_pair():
+    """Two quadruped poses, their spectra and the true map (each reference vertex carried by
+    its bone, then the nearest pose vertex)."""
+    from spectralpose import laplace_spectrum
+    from spectralpose.samples import figure_poses
+
+    figs = figure_poses(2, kind="quadruped", seed=0, resolution=32)
+    meshes = [f.mesh for f in figs]
+    x = meshes[0].vertices
+    t = figs[1].bone_transforms[figs[0].bone_of_vertex]
+    moved = np.einsum("nij,nj->ni", t[:, :3, :3], x) + t[:, :3, 3]
+    truth = nearest_neighbors(moved, meshes[1].vertices)[0]
+    return meshes, [laplace_spectrum(m, 61) for m in meshes], truth
+
+
+def _within(meshes, match, truth) -> float:
+    err = np.linalg.norm(meshes[1].vertices[match] - meshes[1].vertices[truth], axis=1)
+    return float(np.mean(err < 0.05 * np.sqrt(meshes[1].area)))
+
+
+#: Measured: a leg's worth (15% of the area) of the true map scrambled leaves 0.85 of the
+#: vertices matched; refined from there, 0.99 (floor 0.95).
+REFINED_FLOOR = 0.95
+
+
+def test_refinement_from_a_broken_map_repairs_it(quadruped_pair):
+    """ZoomOut started from a map that is right in the large but scrambled on a limb."""
+    from spectralpose.pose.correspondence import refine_correspondence
+
+    meshes, spectra, truth = quadruped_pair
+    rng = np.random.default_rng(0)
+    ball = np.argsort(
+        np.linalg.norm(meshes[0].vertices - meshes[0].vertices[rng.integers(1000)], axis=1)
+    )
+    ball = ball[: int(0.15 * meshes[0].n_vertices)]
+    broken = truth.copy()
+    broken[ball] = truth[rng.permutation(ball)]
+    assert _within(meshes, broken, truth) < 0.9
+    c = refine_correspondence(*spectra, broken, reference_mesh=meshes[0], pose_mesh=meshes[1])
+    assert c.match.shape == truth.shape and c.match.dtype == np.int64
+    assert _within(meshes, c.match, truth) >= REFINED_FLOOR
+
+
+def test_refinement_checks_the_start_map(quadruped_pair):
+    from spectralpose.pose.correspondence import refine_correspondence
+
+    meshes, spectra, truth = quadruped_pair
+    for bad in (truth[:-1], np.full_like(truth, meshes[1].n_vertices)):
+        with pytest.raises(ValueError, match=r"match: expected .* pose vertex indices"):
+            refine_correspondence(*spectra, bad, reference_mesh=meshes[0], pose_mesh=meshes[1])
+
+
+def test_near_symmetries_only_where_left_right_is_not_all():
+    """The quadruped has only its left/right mirror (head and tail tell front from back):
+    none. The humanoid, front and back told apart only by its feet and nose, has more."""
+    from spectralpose import laplace_spectrum
+    from spectralpose.pose.correspondence import map_orientation, near_symmetries
+    from spectralpose.samples import figure_poses
+
+    quad = figure_poses(1, kind="quadruped", seed=0, resolution=32)[0].mesh
+    assert near_symmetries(laplace_spectrum(quad, 61), quad) == []
+    human = figure_poses(1, kind="humanoid", seed=0, resolution=32)[0].mesh
+    syms = near_symmetries(laplace_spectrum(human, 61), human)
+    assert len(syms) >= 2
+    x = human.vertices
+    front_back = [s for s in syms if np.mean(x[s][:, 1] * x[:, 1] > 0) > 0.8]  # keeps sides
+    assert front_back, "no near-symmetry keeps left and right while moving front and back"
+    assert all(s.shape == (human.n_vertices,) and s.dtype == np.int64 for s in syms)
+    assert any(map_orientation(human, human, s) < 0 for s in syms)
