@@ -9,8 +9,9 @@ kinds of broken map derived from each: its mirror image, a limb's matches permut
 ball of ~15% of the area scrambled), a part mirrored (the same ball sent to its mirror side),
 and a weakened pipeline (``spectral_correspondence`` on 1,000 samples up to k = 20, no sign
 search beyond 2 eigenfunctions). The threshold is fitted and judged on the pipeline's, the
-permuted and the weakened maps (:data:`CALIBRATION_KINDS`). Each map gets its confidence (``map_confidence``) and its
-accuracy (fraction of reference vertices within 0.05·√area of the truth or its mirror).
+permuted and the weakened maps (:data:`CALIBRATION_KINDS`). Each map gets its confidence
+(``map_confidence``) and its accuracy (fraction of reference vertices within 0.05·√area of
+the truth or its mirror).
 
 "Bad" = accuracy below 0.8. For each family in turn, the flag threshold is chosen on the
 *other* families only: the highest threshold that flags at most 10% of their good maps
@@ -31,8 +32,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _figure_sets import figure_set
-from bench_correspondence import FAMILIES, family, figures
+from bench_correspondence import FAMILIES, STAND_INS, family, figures
 
 from spectralpose.errors import SpectralPoseWarning
 from spectralpose.pose.analysis import MAP_CONFIDENCE_FLAG, analyze_poses
@@ -41,12 +41,6 @@ from spectralpose.pose.correspondence import (
     geodesic_landmarks,
     map_confidence,
     spectral_correspondence,
-)
-
-STAND_INS = (
-    "random-quadruped",
-    "random-humanoid",
-    "coarse-quadruped",
 )
 
 #: Area of the scrambled / mirrored ball of a synthetic broken map (a limb's worth).
@@ -63,14 +57,7 @@ BAD_BELOW = 0.8
 FALSE_FLAG_BUDGET = 0.10
 
 
-def load_family(name: str):
-    if name == "random-quadruped":
-        return figure_set("quadruped", poses="random", n=6, seed=7)
-    if name == "random-humanoid":
-        return figure_set("humanoid", poses="random", n=6, seed=7)
-    if name == "coarse-quadruped":
-        return figure_set("quadruped", poses="standard", n=5, resolution=30, seed=3)
-    return family(name)
+load_family = family
 
 
 def _ball(reference, seed: int) -> np.ndarray:
@@ -121,7 +108,7 @@ def family_rows(name: str) -> list[dict]:
         ).match
         variants["weakened"] = weak
         for kind, v in variants.items():
-            acc, err = figures(meshes[p], v, truth[p], mirror, sqa)
+            acc, _ = figures(meshes[p], v, truth[p], mirror, sqa)
             conf = (
                 float(a.map_confidence[p])
                 if kind == "pipeline"
@@ -189,30 +176,35 @@ def main() -> None:
         held += test
         rec, fal, nb, ng = rates(test, thr)
         print(
-            f"  {name:24s} threshold {thr:.3f}: recall {rec:.2f} ({nb} bad), false {fal:.2f} ({ng} good)"
+            f"  {name:24s} threshold {thr:.3f}: recall {rec:.2f} ({nb} bad), "
+            f"false {fal:.2f} ({ng} good)"
         )
     bad = [r for r in held if r["accuracy"] < BAD_BELOW]
     good = [r for r in held if r["accuracy"] >= BAD_BELOW]
     rec = np.mean([r["confidence"] < r["threshold"] for r in bad])
     fal = np.mean([r["confidence"] < r["threshold"] for r in good])
     print(
-        f"held out, all families: recall {rec:.3f} of {len(bad)} bad, false flags {fal:.3f} of {len(good)} good"
+        f"held out, all families: recall {rec:.3f} of {len(bad)} bad, "
+        f"false flags {fal:.3f} of {len(good)} good"
     )
     rec, fal, nb, ng = rates(rows, MAP_CONFIDENCE_FLAG)
     print(
-        f"shipped flag {MAP_CONFIDENCE_FLAG}: recall {rec:.3f} of {nb} bad, false {fal:.3f} of {ng} good"
+        f"shipped flag {MAP_CONFIDENCE_FLAG}: recall {rec:.3f} of {nb} bad, "
+        f"false {fal:.3f} of {ng} good"
     )
     print("by kind (shipped flag; the mirror kinds are not in the calibration):")
     for kind in ("pipeline", "mirrored", "limb_permuted", "part_mirrored", "weakened"):
         sub = [r for r in everything if r["kind"] == kind]
         rec, fal, nb, ng = rates(sub, MAP_CONFIDENCE_FLAG)
         print(
-            f"  {kind:14s} {len(sub):3d} maps: recall {rec:.2f} ({nb} bad), false {fal:.2f} ({ng} good)"
+            f"  {kind:14s} {len(sub):3d} maps: recall {rec:.2f} ({nb} bad), "
+            f"false {fal:.2f} ({ng} good)"
         )
     acc = np.array([r["accuracy"] for r in rows])
     conf = np.array([r["confidence"] for r in rows])
     print(
-        f"correlation {np.corrcoef(acc, conf)[0, 1]:.3f}, mean |conf − acc| {np.mean(np.abs(conf - acc)):.3f}"
+        f"correlation {np.corrcoef(acc, conf)[0, 1]:.3f}, "
+        f"mean |conf − acc| {np.mean(np.abs(conf - acc)):.3f}"
     )
 
 

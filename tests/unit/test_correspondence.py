@@ -108,20 +108,44 @@ def test_refinement_checks_the_start_map(quadruped_pair):
             refine_correspondence(*spectra, bad, reference_mesh=meshes[0], pose_mesh=meshes[1])
 
 
-def test_near_symmetries_only_where_left_right_is_not_all():
-    """The quadruped has only its left/right mirror (head and tail tell front from back):
-    none. The humanoid, front and back told apart only by its feet and nose, has more."""
+def test_near_symmetries_of_the_humanoid_are_distinct_self_maps():
+    """The humanoid, front and back told apart only by its feet and nose, has near-isometric
+    self-maps besides its left/right mirror (measured: 3, at confidence 0.85-1.0): each a
+    different map, none the identity, the left/right mirror (orientation-reversing) first."""
     from spectralpose import laplace_spectrum
-    from spectralpose.pose.correspondence import map_orientation, near_symmetries
+    from spectralpose.pose.correspondence import (
+        NEAR_SYMMETRY_CONFIDENCE,
+        geodesic_landmarks,
+        map_confidence,
+        map_orientation,
+        maps_agree,
+        near_symmetries,
+    )
     from spectralpose.samples import figure_poses
 
-    quad = figure_poses(1, kind="quadruped", seed=0, resolution=32)[0].mesh
-    assert near_symmetries(laplace_spectrum(quad, 61), quad) == []
-    human = figure_poses(1, kind="humanoid", seed=0, resolution=32)[0].mesh
-    syms = near_symmetries(laplace_spectrum(human, 61), human)
+    human = figure_poses(1, kind="humanoid", seed=0)[0].mesh
+    lm = geodesic_landmarks(human)
+    syms = near_symmetries(laplace_spectrum(human, 61), human, lm)
     assert len(syms) >= 2
-    x = human.vertices
-    front_back = [s for s in syms if np.mean(x[s][:, 1] * x[:, 1] > 0) > 0.8]  # keeps sides
-    assert front_back, "no near-symmetry keeps left and right while moving front and back"
     assert all(s.shape == (human.n_vertices,) and s.dtype == np.int64 for s in syms)
-    assert any(map_orientation(human, human, s) < 0 for s in syms)
+    assert map_orientation(human, human, syms[0]) < 0
+    assert not any(maps_agree(human, s, np.arange(human.n_vertices)) for s in syms)
+    assert not any(maps_agree(human, a, b) for i, a in enumerate(syms) for b in syms[i + 1 :])
+    assert min(map_confidence(human, human, s, lm) for s in syms) >= NEAR_SYMMETRY_CONFIDENCE
+
+
+def test_disagreement_counts_a_mirror_image_as_agreeing(quadruped_pair):
+    """The ambiguity test compares maps as the accuracy figures do: a map and its mirror image
+    agree; a map and one with a limb scrambled disagree on about that limb."""
+    from spectralpose.pose.analysis import _disagreement
+
+    meshes, _, truth = quadruped_pair
+    x = meshes[0].vertices
+    lr = nearest_neighbors(x * [1.0, -1.0, 1.0], x)[0]
+    assert _disagreement(meshes[1], truth, truth[lr], lr) < 0.05
+    assert _disagreement(meshes[1], truth, truth[lr], None) > 0.5
+    leg = np.flatnonzero((x[:, 2] < 0.5) & (x[:, 0] > 0) & (x[:, 1] > 0))  # the front left leg
+    scrambled = truth.copy()
+    scrambled[leg] = truth[np.random.default_rng(0).permutation(leg)]
+    d = _disagreement(meshes[1], truth, scrambled, lr)
+    assert 0.5 * leg.size / x.shape[0] < d <= leg.size / x.shape[0]

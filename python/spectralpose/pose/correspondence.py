@@ -640,7 +640,7 @@ def _refine(
     pose_mesh: Mesh | None,
     phi_r: np.ndarray,
     phi_p: np.ndarray,
-    signs: np.ndarray,
+    signs: np.ndarray | None,
     cols: np.ndarray,
     schedules: tuple[tuple[int, int], ...],
     n_samples: int,
