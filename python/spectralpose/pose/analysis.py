@@ -604,9 +604,9 @@ def _near_symmetries(
 
 
 #: Two maps of a pose whose confidences lie closer than this cannot be ranked by the
-#: confidence: its mean absolute difference from the true fraction matched, over the maps of
-#: ``benchmarks/calibrate_confidence.py`` (pipeline, permuted and weakened maps of 11
-#: families), measured 0.11.
+#: confidence: its mean absolute difference from the true fraction matched, over the 171
+#: pipeline, permuted and weakened maps of 11 families of ``benchmarks/calibrate_confidence.py``
+#: (before this stage existed), measured 0.099.
 AMBIGUITY_MARGIN = 0.1
 
 
@@ -658,7 +658,9 @@ def _refine_through_symmetries(
     so its confidence stays high (0.92–0.95) while only ~0.27 of its vertices lie within
     0.05·√area (a thin limb's front lands on its back). The composed map is as consistent as
     the map; refined from there, the right map, where the spectra support it, scores higher.
-    No near-symmetry (every shared reference but the humanoid): nothing is run.
+    No near-symmetry, or a rotationally symmetric reference (:func:`_has_degenerate_pair`:
+    a tube, where every turn is as right and the wide retry already picks by distortion):
+    nothing is run.
 
     When a refined map that disagrees with the chosen one on a fraction ``D`` of the vertices
     (:func:`_disagreement`) scores within :data:`AMBIGUITY_MARGIN` of it, the confidence
@@ -882,9 +884,17 @@ def analyze_poses(
             if heads[reference] is None:
                 return
             if not symmetry_future:
-                symmetry_future.append(
-                    runner.submit(_near_symmetries, heads[reference], poses[reference], landmarks)
-                )
+                if _has_degenerate_pair(heads[reference], RETRY_D_INIT):
+                    # a continuous symmetry (a tube): every turn is as right, none to search
+                    done: Future = Future()
+                    done.set_result((None, []))
+                    symmetry_future.append(done)
+                else:
+                    symmetry_future.append(
+                        runner.submit(
+                            _near_symmetries, heads[reference], poses[reference], landmarks
+                        )
+                    )
             for p in others:
                 if heads[p] is not None and p not in match_futures:
                     match_futures[p] = runner.submit(
