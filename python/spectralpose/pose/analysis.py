@@ -56,16 +56,15 @@ SMOOTHINGS: tuple[Smoothing, ...] = ("heat", "scalar")
 ON_BAD_MAP: tuple[OnBadMap, ...] = ("warn", "drop", "raise")
 
 #: A pose whose :func:`~spectralpose.correspondence.map_confidence` stays below this after the
-#: repairs is flagged (``on_bad_map``). Measured over 140 maps of 7 families (Sumner cat and
-#: horse, TOSCA cat, horse, centaur, victoria, the procedural quadruped; the pipeline's maps,
-#: their mirror images, and synthetic broken maps: a weakened pipeline, a rotated
-#: near-degenerate eigenfunction pair, a limb's matches permuted): of the maps with fewer than
-#: 80% of their vertices within 0.05·√area 83% are flagged; of the others 9% (none of the
-#: pipeline's own maps and their mirror images; the false flags are synthetic maps matched on
-#: 80–90%). At 0.85 the recall would be 0.91 but 16% of the good maps flagged, and a good
-#: Sumner cat pose (0.94 matched) would sit at the flag (0.854). The constants of
-#: :func:`~spectralpose.correspondence.map_confidence` and this flag were chosen on that set
-#: among 60 combinations, so expect a little less on new data.
+#: repairs is flagged (``on_bad_map``). Judged leave-one-family-out by
+#: ``benchmarks/calibrate_confidence.py`` (11 families: Sumner cat and horse, TOSCA cat, horse,
+#: centaur, victoria, the procedural quadruped and humanoid, and stand-ins: random-pose
+#: quadruped and humanoid, a coarse quadruped; the pipeline's maps, the same with a limb's
+#: worth of matches scrambled, a weakened pipeline): the threshold fitted on ten families
+#: (the highest flagging at most 10% of their good maps) came out 0.756–0.806 and, applied to
+#: the eleventh, caught 0.73 of the maps below 0.8 matched and flagged 0.12 of the others
+#: (before the near-symmetry check; see benchmarks/RESULTS.md for the current figures). The
+#: issue's targets (0.9, 0.1) are not met; 0.8 (the "bad map" line itself) stays.
 MAP_CONFIDENCE_FLAG = 0.8
 
 #: Maps below this confidence (doubtful, not only flagged ones: TOSCA cat pose 2, 0.60 matched,

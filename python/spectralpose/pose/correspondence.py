@@ -349,10 +349,14 @@ def map_confidence(
     (:func:`map_orientation`) is mixed. Isometries score 1 whether direct or mirrored, so a
     left/right mirror image (which the accuracy figures accept) is not penalized; a map that
     tears, folds or scrambles a part, or mirrors only a part, loses the vertices involved.
-    It estimates the fraction of vertices matched within 0.05·√area: measured over 140 maps of
-    7 families (the pipeline's, their mirror images, maps of a weakened pipeline, after a
-    rotated near-degenerate pair, with a limb's matches permuted) the correlation is 0.84 and
-    the mean absolute difference 0.09; see :data:`~spectralpose.analysis.MAP_CONFIDENCE_FLAG`.
+    It estimates the fraction of vertices matched within 0.05·√area: measured over 171 maps of
+    11 families (``benchmarks/calibrate_confidence.py``: the pipeline's, with a limb's worth of
+    matches scrambled, of a weakened pipeline) the correlation is 0.77 and the mean absolute
+    difference 0.10; see :data:`~spectralpose.analysis.MAP_CONFIDENCE_FLAG`. It is blind to a
+    map that is near-isometric but wrong, e.g. a figure nearly the same front and back matched
+    front to back (right but on the feet and face, 0.90–0.95 here while 0.26 of the vertices
+    lie within 0.05·√area); the pose analysis lowers such a map's confidence when the
+    reference's near-symmetries (:func:`near_symmetries`) give an equally confident rival.
     """
     lm = landmarks if landmarks is not None else geodesic_landmarks(reference_mesh)
     scale = np.sqrt(reference_mesh.area / pose_mesh.area)
