@@ -149,3 +149,27 @@ def test_disagreement_counts_a_mirror_image_as_agreeing(quadruped_pair):
     scrambled[leg] = truth[np.random.default_rng(0).permutation(leg)]
     d = _disagreement(meshes[1], truth, scrambled, lr)
     assert 0.5 * leg.size / x.shape[0] < d <= leg.size / x.shape[0]
+
+
+def test_several_starts_keep_the_most_confident_map(quadruped_pair):
+    """With starts, each of the best sign patterns is refined and the most confident map (ties
+    within START_TIE broken by distortion) is returned: never less confident than one start."""
+    from spectralpose.pose.correspondence import (
+        START_TIE,
+        geodesic_landmarks,
+        map_confidence,
+        spectral_correspondence,
+    )
+
+    meshes, spectra, truth = quadruped_pair
+    lm = geodesic_landmarks(meshes[0])
+    kw = {"reference_mesh": meshes[0], "pose_mesh": meshes[1]}
+    one = spectral_correspondence(*spectra, **kw)
+    three = spectral_correspondence(*spectra, starts=3, landmarks=lm, **kw)
+    assert three.confidence == pytest.approx(map_confidence(meshes[0], meshes[1], three.match, lm))
+    assert three.confidence >= map_confidence(meshes[0], meshes[1], one.match, lm) - START_TIE
+    x = meshes[0].vertices
+    lr = nearest_neighbors(x * [1.0, -1.0, 1.0], x)[0]  # the map may come out mirrored
+    assert max(_within(meshes, three.match, truth), _within(meshes, three.match, truth[lr])) >= (
+        REFINED_FLOOR
+    )

@@ -549,6 +549,9 @@ def spectral_correspondence(
         :func:`map_confidence` wins (the lowest distortion on a tie within
         :data:`START_TIE`). A near-symmetry other than left/right (a figure nearly the same
         front and back) gives two patterns of nearly equal residual whose maps differ.
+        Measured with 5 starts on the random-pose quadruped stand-in
+        (``benchmarks/_figure_sets.py``, 4 poses): 0.813 → 0.84 of the vertices matched, for
+        5× the refinement's cost; the default (1) is the single best pattern.
     landmarks : GeodesicLandmarks, optional
         The reference's (:func:`geodesic_landmarks`), for ``starts`` > 1.
 
