@@ -647,16 +647,19 @@ def _refine_through_symmetries(
     landmarks: GeodesicLandmarks,
     runner: _Runner,
 ) -> tuple[dict[int, Correspondence], dict[int, float]]:
-    """Each map composed with each near-symmetry of the reference (other than left/right,
-    :func:`~spectralpose.correspondence.near_symmetries`) and refined again from there
-    (:func:`~spectralpose.correspondence.refine_correspondence`); the refined map replaces
-    the map when its confidence is higher by more than :data:`ROUTE_MARGIN`.
+    """Each map composed with each of the reference's near-symmetries (found only when it has
+    more than its left/right one, :func:`~spectralpose.correspondence.near_symmetries`) and
+    refined again from there (:func:`~spectralpose.correspondence.refine_correspondence`); the
+    refined map replaces the map when its confidence is higher by more than
+    :data:`ROUTE_MARGIN`.
 
     A figure nearly the same front and back (measured: the procedural humanoid, feet and nose
     forward) is often matched front to back: right everywhere but on the feet and the face,
-    so its confidence stays high (0.92–0.95) while only ~0.27 of its vertices lie within
-    0.05·√area (a thin limb's front lands on its back). The composed map is as consistent as
-    the map; refined from there, the right map, where the spectra support it, scores higher.
+    so its confidence stays high (0.90–0.95) while only ~0.27 of its vertices lie within
+    0.05·√area (a thin limb's front lands on its back). Refined from the composed map, the
+    right map sometimes wins (an earlier humanoid shape's wave: 0.258 → 0.979 matched), but on
+    the final shape's wave and star the right maps (0.85 matched) scored 0.84–0.87, below the
+    flipped ones: then only the cap below helps.
     No near-symmetry, or a rotationally symmetric reference (:func:`_has_degenerate_pair`:
     a tube, where every turn is as right and the wide retry already picks by distortion):
     nothing is run.
