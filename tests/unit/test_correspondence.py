@@ -106,6 +106,11 @@ def test_refinement_checks_the_start_map(quadruped_pair):
     for bad in (truth[:-1], np.full_like(truth, meshes[1].n_vertices)):
         with pytest.raises(ValueError, match=r"match: expected .* pose vertex indices"):
             refine_correspondence(*spectra, bad, reference_mesh=meshes[0], pose_mesh=meshes[1])
+    for k in (1, 61):
+        with pytest.raises(ValueError, match=r"k_start: the start's functional map needs 2 to"):
+            refine_correspondence(
+                *spectra, truth, reference_mesh=meshes[0], pose_mesh=meshes[1], k_start=k
+            )
 
 
 def test_near_symmetries_of_the_humanoid_are_distinct_self_maps():

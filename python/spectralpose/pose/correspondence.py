@@ -723,11 +723,17 @@ def refine_correspondence(
     schedules: tuple[tuple[int, int], ...] = DEFAULT_SCHEDULES,
     n_samples: int = 5000,
     full_iterations: int = 2,
+    k_start: int = 5,
 ) -> Correspondence:
     """:func:`spectral_correspondence`'s refinement (ZoomOut) started from a given point map.
 
-    The functional map is fitted to ``match`` on the coarsest basis (``d_init + 1`` = 5
-    eigenfunctions), then grown as in :func:`spectral_correspondence`: a map that is right
+    The functional map is fitted to ``match`` on the first ``k_start`` eigenfunctions, then
+    grown as in :func:`spectral_correspondence`. On 5 (the sign search's basis, the default)
+    only the start's coarse layout is kept: measured on the procedural humanoid, pyFM's maps of
+    the wave and the star (0.84, 0.88 matched) refined to 0.41 and 0.51; from 13, to 0.98 and
+    0.97 (21: 0.98, 0.94; 33: 0.97, 0.99). The pose analysis uses 5: its near-symmetry stage
+    wants rivals that may leave the start's basin (from 13, every rival of the humanoid's
+    front-to-back maps stayed with its start and none was flagged). A map that is right
     in the large but wrong in the small (a part matched to its front/back mirror, the
     composition of a map with a near-symmetry of the reference) is pulled into the basin of
     the nearest map the spectra agree on. ``match`` : (n_ref,) int64, reference → pose vertex.
@@ -741,9 +747,14 @@ def refine_correspondence(
             f"match: expected {reference.n_vertices} pose vertex indices in "
             f"[0, {pose.n_vertices}) (got shape {m.shape}); pass a reference -> pose point map"
         )
+    if not 2 <= int(k_start) <= k_max:
+        raise ValueError(
+            f"k_start: the start's functional map needs 2 to {k_max} eigenfunctions (got "
+            f"{k_start}); pass a value in that range"
+        )
     return _refine(
         reference, pose, reference_mesh, pose_mesh, unit_area_basis(reference, k_max),
-        unit_area_basis(pose, k_max), None, np.arange(5), schedules, n_samples,
+        unit_area_basis(pose, k_max), None, np.arange(int(k_start)), schedules, n_samples,
         full_iterations, start=m,
     )  # fmt: skip
 
