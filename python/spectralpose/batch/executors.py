@@ -16,6 +16,7 @@ import time
 from collections.abc import Callable, Iterable, Sequence
 from typing import Any
 
+from ..spectral.parallel import available_cores, set_thread_budget
 from .items import BatchError, BatchItem, crashed_record, largest_first
 
 __all__ = ["dask_client", "run_dask", "run_local"]
@@ -23,8 +24,9 @@ __all__ = ["dask_client", "run_dask", "run_local"]
 log = logging.getLogger(__name__)
 
 
-def _worker_init(batch_pid: int) -> None:  # pragma: no cover - runs in the worker processes
-    """One BLAS thread per worker; die with the batch process so kill -9 leaves no orphan.
+def _worker_init(batch_pid: int, workers: int = 1) -> None:  # pragma: no cover - in workers
+    """One BLAS thread per worker, cores // workers spectrum threads (one each when there are
+    as many workers as cores); die with the batch process so kill -9 leaves no orphan.
 
     Under forkserver a worker's parent is the fork server, not the batch process, so
     PR_SET_PDEATHSIG alone does not fire when the batch is killed (measured: the workers and
@@ -38,6 +40,7 @@ def _worker_init(batch_pid: int) -> None:  # pragma: no cover - runs in the work
         threadpool_limits(1)
     except ImportError:
         pass
+    set_thread_budget(max(1, available_cores() // max(1, workers)))
     if sys.platform.startswith("linux"):
         with contextlib.suppress(Exception):
             import ctypes
@@ -79,7 +82,10 @@ def _process_pool(workers: int) -> Any:
 
     ctx = multiprocessing.get_context("forkserver" if sys.platform.startswith("linux") else None)
     return ProcessPoolExecutor(
-        max_workers=workers, mp_context=ctx, initializer=_worker_init, initargs=(os.getpid(),)
+        max_workers=workers,
+        mp_context=ctx,
+        initializer=_worker_init,
+        initargs=(os.getpid(), workers),
     )
 
 
@@ -174,7 +180,10 @@ def run_dask(
             cluster.close()
 
 
-def _worker_init_dask() -> None:  # pragma: no cover - runs on the Dask workers
+def _worker_init_dask() -> None:
+    """On a Dask worker (run once per worker process): one BLAS thread and one spectrum
+    thread — a worker's threads are the cluster's unit of parallelism."""
     from threadpoolctl import threadpool_limits
 
     threadpool_limits(1)
+    set_thread_budget(1)
