@@ -36,6 +36,7 @@ from .._arrays import readonly
 from .._files import savez_atomic
 from ..errors import ConvergenceError, InvalidMeshError, SpectrumWarning
 from ..mesh.gate import Mesh
+from .memory import check_spectrum_memory
 from .parallel import RowSplit, spectrum_threads
 
 __all__ = ["Factorization", "LaplaceOperator", "Spectrum", "laplace_spectrum"]
@@ -264,8 +265,15 @@ class LaplaceOperator:
         max_restarts: int = 200,
         blas_threads: int | None = 1,
         threads: int | None = None,
+        memory_limit: int | None = None,
     ) -> Spectrum:
         """The k smallest eigenpairs of ``L φ = λ M φ``; see :func:`laplace_spectrum`.
+
+        Before anything is allocated, the memory the solve needs is estimated
+        (:func:`~spectralpose.spectral.memory.spectrum_memory`) and compared with
+        ``memory_limit`` bytes (None: what the machine, the cgroup and ``ulimit -v`` leave this
+        process); too much raises :class:`~spectralpose.errors.InsufficientMemoryError`, which
+        says how much it needs and which k or mesh size would fit.
 
         ``threads`` splits the Krylov basis' dense products by rows over that many threads
         (None: :func:`~spectralpose.spectral.parallel.thread_budget`, i.e. the free cores,
@@ -280,6 +288,14 @@ class LaplaceOperator:
         spectrum uses several cores.
         """
         n_threads = spectrum_threads(self.n_vertices, threads)
+        check_spectrum_memory(
+            self.n_vertices,
+            _check_k(k, self.n_vertices),
+            memory_limit=memory_limit,
+            method=method,
+            block_size=block_size,
+            factorized=self._factor is not None,
+        )
         if blas_threads is None:
             return self._spectrum(k, method, tol, block_size, max_restarts, n_threads)
         from threadpoolctl import threadpool_limits
@@ -648,6 +664,8 @@ def laplace_spectrum(
     method: Method = "krylov-schur",
     backend: Backend = "auto",
     tol: float = DEFAULT_TOL,
+    threads: int | None = None,
+    memory_limit: int | None = None,
 ) -> Spectrum:
     """The k smallest eigenpairs of the cotangent Laplace–Beltrami operator (Eq. 5).
 
@@ -661,6 +679,12 @@ def laplace_spectrum(
     backend : {"auto", "cholespy", "superlu"}
     tol : float
         Relative residual for convergence (see :data:`DEFAULT_TOL`).
+    threads : int, optional
+        Threads for the dense products (None: the free cores, one inside a worker pool; see
+        :mod:`spectralpose.spectral.parallel`). The eigenpairs agree to rounding whatever the
+        count.
+    memory_limit : int, optional
+        Bytes the solve may take (None: what this process may still allocate).
 
     Returns
     -------
@@ -672,10 +696,14 @@ def laplace_spectrum(
         ``k`` out of range.
     ConvergenceError
         The iteration did not converge.
+    InsufficientMemoryError
+        Refused up front: the estimated memory exceeds ``memory_limit`` / what is available.
 
     Warns
     -----
     SpectrumWarning
         Several zero eigenvalues (a mesh with several components).
     """
-    return LaplaceOperator(mesh, backend=backend).spectrum(k, method=method, tol=tol)
+    return LaplaceOperator(mesh, backend=backend).spectrum(
+        k, method=method, tol=tol, threads=threads, memory_limit=memory_limit
+    )
