@@ -3,8 +3,11 @@
 Every run is a fresh process whose environment has no ``OMP_NUM_THREADS``,
 ``OPENBLAS_NUM_THREADS``, ``MKL_NUM_THREADS`` (removed if the caller set them), so each
 library picks its own threads: LaPy's ARPACK runs on OpenBLAS' default pool, spectralpose
-splits its dense products over the free cores (``spectral/parallel.py``). A third peer,
-``spectralpose-1`` (``threads=1``), is the pinned figure. Rounds are interleaved (peer A, B,
+splits its dense products over the free cores (``spectral/parallel.py``). Two more peers
+are the pinned figures: ``spectralpose-1`` (``threads=1``) and ``lapy-1`` (LaPy with
+``OMP_NUM_THREADS=OPENBLAS_NUM_THREADS=1``). On a loaded machine LaPy's default OpenBLAS
+pool thrashes (measured: 40–160 s wall for 17–21 s of CPU at 25k vertices), so there the
+pinned LaPy is the fairer yardstick. Rounds are interleaved (peer A, B,
 C, A, B, C, ...) so that a change of load hits every peer alike; medians are reported.
 
 Besides the wall time each child reports the CPU time (user + system, all its threads) of
@@ -29,7 +32,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
-PEERS = ("spectralpose", "lapy", "spectralpose-1")
+PEERS = ("spectralpose", "lapy", "spectralpose-1", "lapy-1")
 
 
 def _child(peer: str, mesh: str, k: int) -> None:
@@ -41,7 +44,7 @@ def _child(peer: str, mesh: str, k: int) -> None:
     v, f = mesh_arrays(mesh)
     t0, c0 = time.perf_counter(), os.times()
     info: dict = {}
-    if peer == "lapy":
+    if peer in ("lapy", "lapy-1"):
         run_lapy(v, f, k)
     elif peer == "spectralpose":
         info = laplace_spectrum(spectralpose.Mesh.from_arrays(v, f), k).info
@@ -55,6 +58,8 @@ def _child(peer: str, mesh: str, k: int) -> None:
 
 def _measure(peer: str, mesh: str, k: int) -> dict:
     env = {key: val for key, val in os.environ.items() if key not in THREAD_VARS}
+    if peer.endswith("-1"):  # the pinned peers: one thread everywhere
+        env.update(dict.fromkeys(THREAD_VARS, "1"))
     cmd = [sys.executable, str(Path(__file__).resolve()), "--child", peer, mesh, str(k)]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, env=env, cwd=HERE)
     assert proc.stdout is not None

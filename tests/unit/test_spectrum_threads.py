@@ -106,6 +106,7 @@ def test_row_split_products_match_numpy():
 
 
 def test_budget_env_and_size_choose_the_count(no_budget, monkeypatch):
+    monkeypatch.setattr(parallel.os, "getloadavg", lambda: (0.2, 0.2, 0.2))  # a free machine
     cores = parallel.available_cores()
     assert thread_budget() == min(cores, parallel.MAX_SPECTRUM_THREADS)
     big = 10**7
@@ -125,6 +126,18 @@ def test_budget_env_and_size_choose_the_count(no_budget, monkeypatch):
         set_thread_budget(0)
     with pytest.raises(ValueError, match="at least 1"):
         spectrum_threads(big, 0)
+
+
+def test_a_loaded_machine_gets_fewer_threads(no_budget, monkeypatch):
+    monkeypatch.setattr(parallel, "available_cores", lambda: 2)
+    big = 10**7
+    for load, expect in [(0.0, 2), (1.0, 2), (1.4, 2), (1.6, 1), (2.0, 1), (9.0, 1)]:
+        monkeypatch.setattr(parallel.os, "getloadavg", lambda load=load: (load, load, load))
+        assert spectrum_threads(big) == expect, load
+    assert spectrum_threads(big, 2) == 2  # an explicit count is used as is
+    monkeypatch.setattr(parallel, "available_cores", lambda: 8)
+    monkeypatch.setattr(parallel.os, "getloadavg", lambda: (4.0, 4.0, 4.0))
+    assert spectrum_threads(big) == 5  # 8 cores, 3 busy with other work
 
 
 def test_worker_pools_cap_each_worker(no_budget):

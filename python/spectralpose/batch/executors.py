@@ -153,15 +153,21 @@ def run_dask(
     task: Task, items: Sequence[BatchItem], connection: tuple[Any, Any]
 ) -> Iterable[dict[str, Any]]:
     """Records of ``task`` over ``items`` on a Dask cluster (a :func:`dask_client` connection,
-    closed at the end), largest items first; a lost worker fails its item alone."""
+    closed at the end), largest items first.
+
+    A worker that dies (killed, out of memory) costs only the items it held: the scheduler
+    hands them to another worker (up to ``distributed.scheduler.allowed-failures`` times,
+    3 by default; then the item alone gets a "failed" record). Its half-written result folder
+    is a hidden temporary one, removed at the end of the batch. Each record names the Dask
+    worker that produced it (``dask_worker``: its address)."""
     from distributed import as_completed
 
     client, cluster = connection
     try:
-        client.run(_worker_init_dask)
         order = largest_first(items)
         futures = {
             client.submit(
+                _on_dask_worker,
                 task,
                 it,
                 pure=False,
@@ -178,6 +184,20 @@ def run_dask(
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+def _on_dask_worker(task: Task, item: BatchItem) -> dict[str, Any]:
+    """``task(item)`` on a Dask worker, with the worker's address in the record. The thread
+    caps are set here, per task, so that a worker the nanny restarted has them too."""
+    _worker_init_dask()
+    record = task(item)
+    try:
+        from distributed import get_worker
+
+        record["dask_worker"] = get_worker().address
+    except (ImportError, ValueError):  # not on a worker (a test calling it directly)
+        record["dask_worker"] = None
+    return record
 
 
 def _worker_init_dask() -> None:

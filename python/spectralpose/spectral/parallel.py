@@ -8,21 +8,32 @@ call on one thread, streams each thread's share of the basis once, and gives the
 split on every machine. NumPy releases the GIL inside its BLAS calls and ufunc loops, so
 Python threads run these products in parallel.
 
-How many threads (:func:`spectrum_threads`): the cores this process may run on
-(``os.sched_getaffinity``), unless a cap is set — by a worker pool for its workers
-(:func:`set_thread_budget`: N workers on N cores keep one thread each), or by the user's
-``OMP_NUM_THREADS`` (the usual "this many threads per process" knob, honoured here too).
+How many threads (:func:`spectrum_threads`): the free cores — those this process may run on
+(``os.sched_getaffinity``) less the load of other work (:func:`free_cores`) — unless a cap
+is set: by a worker pool for its workers (:func:`set_thread_budget`: N workers on N cores
+keep one thread each), or by the user's ``OMP_NUM_THREADS`` (the usual "this many threads
+per process" knob, honoured here too). A count given explicitly (``threads=``) is used as
+is. The eigenpairs agree to rounding (~1e-14 relative) whatever the count; a batch pins one
+thread per item so that its results are bit-identical on every executor.
 """
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import os
+from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-__all__ = ["RowSplit", "set_thread_budget", "spectrum_threads", "thread_budget"]
+__all__ = [
+    "RowSplit",
+    "limited_threads",
+    "set_thread_budget",
+    "spectrum_threads",
+    "thread_budget",
+]
 
 #: Process-wide cap set by a worker pool's initializer (None: not inside a pool).
 _BUDGET: int | None = None
@@ -50,6 +61,17 @@ def set_thread_budget(threads: int | None) -> None:
     _BUDGET = threads
 
 
+@contextlib.contextmanager
+def limited_threads(threads: int | None) -> Iterator[None]:
+    """:func:`set_thread_budget` for the duration of a ``with`` block (then the old cap)."""
+    old = _BUDGET
+    set_thread_budget(threads)
+    try:
+        yield
+    finally:
+        set_thread_budget(old)
+
+
 def available_cores() -> int:
     """Cores this process may run on (its CPU affinity), at least 1."""
     try:
@@ -70,10 +92,31 @@ def thread_budget() -> int:
     return min(available_cores(), MAX_SPECTRUM_THREADS)
 
 
+def free_cores() -> float:
+    """Cores not busy with other work: the available cores less the 1-minute load average
+    beyond this process' own one (``os.getloadavg``; all of them when it cannot be read)."""
+    cores = available_cores()
+    try:
+        load = os.getloadavg()[0]
+    except (AttributeError, OSError):
+        return float(cores)
+    return max(1.0, cores - max(0.0, load - 1.0))
+
+
 def spectrum_threads(n_rows: int, requested: int | None = None) -> int:
-    """Threads for products of ``n_rows`` rows: ``requested`` (None: :func:`thread_budget`),
-    reduced so that each thread gets at least :data:`MIN_ROWS_PER_THREAD` rows."""
-    want = thread_budget() if requested is None else int(requested)
+    """Threads for products of ``n_rows`` rows: ``requested``, else :func:`thread_budget`
+    capped by the :func:`free_cores` (rounded), reduced so that each thread gets at least
+    :data:`MIN_ROWS_PER_THREAD` rows.
+
+    Why the load: every pass over the rows waits for all its threads, so a thread that the
+    scheduler starves holds the others up. On the 2-core development machine at a load of 9
+    (other users' jobs), a 100k-vertex, k = 130 spectrum took 124 s wall for 9 s of CPU on two
+    threads, against 20–32 s on one; on a free machine the second thread is pure gain.
+    """
+    if requested is None:
+        want = min(thread_budget(), max(1, int(free_cores() + 0.5)))
+    else:
+        want = int(requested)
     if want < 1:
         raise ValueError(f"threads: expected at least 1 (got {want})")
     return max(1, min(want, n_rows // MIN_ROWS_PER_THREAD))
