@@ -125,7 +125,9 @@ def _timed(fn):
     t0, c0 = time.perf_counter(), os.times()
     out = fn()
     wall, c1 = time.perf_counter() - t0, os.times()
-    cpu = (c1.user - c0.user) + (c1.system - c0.system)
+    # children: a worker pool's processes once it has shut down (analyze_poses' does)
+    cpu = sum(getattr(c1, a) - getattr(c0, a) for a in ("user", "system"))
+    cpu += sum(getattr(c1, a) - getattr(c0, a) for a in ("children_user", "children_system"))
     return out, {"wall": wall, "cpu": cpu, "peak_mib": _status("VmHWM") / 2**20}
 
 
@@ -205,7 +207,7 @@ def _plot(rows: list[dict], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, (ax_t, ax_m) = plt.subplots(1, 2, figsize=(11, 4.4))
+    fig, (ax_t, ax_c, ax_m) = plt.subplots(1, 3, figsize=(15, 4.6))
     groups: dict[tuple, list[dict]] = {}
     for r in rows:
         if "stage" in r:
@@ -216,10 +218,12 @@ def _plot(rows: list[dict], path: Path) -> None:
         style = "-o" if family in ("torus", "figure") else "--s"
         label = f"{stage} ({family})"
         ax_t.loglog(n, [r["wall"] for r in rs], style, ms=4, label=label)
+        ax_c.loglog(n, [max(r["cpu"], 1e-2) for r in rs], style, ms=4, label=label)
         ax_m.loglog(n, [r["peak_mib"] / 1024 for r in rs], style, ms=4, label=label)
-    ax_t.set(xlabel="vertices", ylabel="wall time (s)", title="time")
-    ax_m.set(xlabel="vertices", ylabel="peak resident memory (GiB)", title="memory")
-    for ax in (ax_t, ax_m):
+    ax_t.set(xlabel="vertices", ylabel="wall time (s)", title="wall time (shared machine)")
+    ax_c.set(xlabel="vertices", ylabel="CPU time, all threads (s)", title="CPU time")
+    ax_m.set(xlabel="vertices", ylabel="peak resident memory (GiB)", title="peak memory")
+    for ax in (ax_t, ax_c, ax_m):
         ax.grid(True, which="both", alpha=0.3)
     ax_t.legend(fontsize=7, loc="upper left")
     fig.tight_layout()
@@ -260,16 +264,31 @@ def main(argv: list[str] | None = None) -> int:
                 args.json.write_text(json.dumps(old + new, indent=1))
         print(f"load at end {os.getloadavg()}", flush=True)
     stages = sorted({(r["stage"], r["family"]) for r in rows if "stage" in r})
-    print(f"\n{'stage':<14} {'family':<7} {'sizes':>26} {'exponent':>9}")
+    print("\n| stage | family | vertices | wall | CPU | peak |\n|---|---|---:|---:|---:|---:|")
+    for stage, family in stages:
+        for r in sorted(
+            (r for r in rows if r.get("stage") == stage and r["family"] == family),
+            key=lambda r: r["n_vertices"],
+        ):
+            print(
+                f"| {stage} | {family} | {r['n_vertices']:,} | {r['wall']:.1f} s | "
+                f"{r['cpu']:.1f} s | {r['peak_mib']:.0f} MiB |"
+            )
+    print(
+        "\n| stage | family | vertices | exponent (wall) | exponent (CPU) | exponent (peak) |"
+        "\n|---|---|---|---:|---:|---:|"
+    )
     for stage, family in stages:
         rs = sorted(
             (r for r in rows if r.get("stage") == stage and r["family"] == family),
             key=lambda r: r["n_vertices"],
         )
         if len(rs) >= 2:
-            slope = fit_exponent([r["n_vertices"] for r in rs], [r["wall"] for r in rs])
-            span = f"{rs[0]['n_vertices']:,}–{rs[-1]['n_vertices']:,}"
-            print(f"{stage:<14} {family:<7} {span:>26} {slope:>9.2f}")
+            n = [r["n_vertices"] for r in rs]
+            fits = [fit_exponent(n, [max(r[key], 1e-3) for r in rs]) for key in ("wall", "cpu")]
+            fits.append(fit_exponent(n, [r["peak_mib"] for r in rs]))
+            span = f"{rs[0]['n_vertices']:,}–{rs[-1]['n_vertices']:,} ({len(rs)})"
+            print(f"| {stage} | {family} | {span} | " + " | ".join(f"{x:.2f}" for x in fits) + " |")
     if args.plot and rows:
         _plot(rows, args.plot)
     return 0
