@@ -218,7 +218,9 @@ def _plot(rows: list[dict], path: Path) -> None:
         style = "-o" if family in ("torus", "figure") else "--s"
         label = f"{stage} ({family})"
         ax_t.loglog(n, [r["wall"] for r in rs], style, ms=4, label=label)
-        ax_c.loglog(n, [max(r["cpu"], 1e-2) for r in rs], style, ms=4, label=label)
+        cpu = [(a, r["cpu"]) for a, r in zip(n, rs, strict=True) if r.get("cpu") is not None]
+        if cpu:
+            ax_c.loglog(*zip(*cpu, strict=True), style, ms=4, label=label)
         ax_m.loglog(n, [r["peak_mib"] / 1024 for r in rs], style, ms=4, label=label)
     ax_t.set(xlabel="vertices", ylabel="wall time (s)", title="wall time (shared machine)")
     ax_c.set(xlabel="vertices", ylabel="CPU time, all threads (s)", title="CPU time")
@@ -272,7 +274,8 @@ def main(argv: list[str] | None = None) -> int:
         ):
             print(
                 f"| {stage} | {family} | {r['n_vertices']:,} | {r['wall']:.1f} s | "
-                f"{r['cpu']:.1f} s | {r['peak_mib']:.0f} MiB |"
+                + ("–" if r.get("cpu") is None else f"{r['cpu']:.1f} s")
+                + f" | {r['peak_mib']:.0f} MiB |"
             )
     print(
         "\n| stage | family | vertices | exponent (wall) | exponent (CPU) | exponent (peak) |"
@@ -285,10 +288,17 @@ def main(argv: list[str] | None = None) -> int:
         )
         if len(rs) >= 2:
             n = [r["n_vertices"] for r in rs]
-            fits = [fit_exponent(n, [max(r[key], 1e-3) for r in rs]) for key in ("wall", "cpu")]
+            fits: list[float | None] = [fit_exponent(n, [r["wall"] for r in rs])]
+            cpu = [(r["n_vertices"], r["cpu"]) for r in rs if r.get("cpu") is not None]
+            fits.append(
+                fit_exponent([a for a, _ in cpu], [max(c, 1e-3) for _, c in cpu])
+                if len(cpu) >= 2
+                else None
+            )
             fits.append(fit_exponent(n, [r["peak_mib"] for r in rs]))
             span = f"{rs[0]['n_vertices']:,}–{rs[-1]['n_vertices']:,} ({len(rs)})"
-            print(f"| {stage} | {family} | {span} | " + " | ".join(f"{x:.2f}" for x in fits) + " |")
+            cells = ["–" if x is None else f"{x:.2f}" for x in fits]
+            print(f"| {stage} | {family} | {span} | " + " | ".join(cells) + " |")
     if args.plot and rows:
         _plot(rows, args.plot)
     return 0

@@ -43,7 +43,8 @@ def small_parts(monkeypatch):
 
 @pytest.fixture
 def no_budget(monkeypatch):
-    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+    monkeypatch.setenv("OMP_NUM_THREADS", "1")  # records the original, restored afterwards
+    monkeypatch.delenv("OMP_NUM_THREADS")
     set_thread_budget(None)
     yield
     set_thread_budget(None)
@@ -140,8 +141,10 @@ def test_a_loaded_machine_gets_fewer_threads(no_budget, monkeypatch):
     assert spectrum_threads(big) == 5  # 8 cores, 3 busy with other work
 
 
-def test_worker_pools_cap_each_worker(no_budget):
+def test_worker_pools_cap_each_worker(no_budget, monkeypatch):
     """N workers on N cores keep one thread each (analysis and batch pools alike)."""
+    for name in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        monkeypatch.setenv(name, "1")  # restored afterwards (the Dask init sets them)
     from spectralpose.batch.executors import _worker_init_dask
     from spectralpose.pose.analysis import _pool_worker_init
 
@@ -154,3 +157,7 @@ def test_worker_pools_cap_each_worker(no_budget):
     set_thread_budget(None)
     _worker_init_dask()
     assert thread_budget() == 1
+    from threadpoolctl import threadpool_info
+
+    blas = [p for p in threadpool_info() if p["user_api"] == "blas"]
+    assert blas and all(p["num_threads"] == 1 for p in blas), blas

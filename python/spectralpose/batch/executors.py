@@ -201,8 +201,16 @@ def _on_dask_worker(task: Task, item: BatchItem) -> dict[str, Any]:
 
 
 def _worker_init_dask() -> None:
-    """On a Dask worker (run once per worker process): one BLAS thread and one spectrum
-    thread — a worker's threads are the cluster's unit of parallelism."""
+    """On a Dask worker (before every task): one BLAS thread and one spectrum thread — a
+    worker's threads are the cluster's unit of parallelism.
+
+    The variables cover BLAS libraries loaded later (OpenBLAS reads them when it loads), and
+    scipy's own OpenBLAS is loaded here first so that ``threadpool_limits`` reaches it: a
+    library loaded after the limit runs its default pool, and on a loaded machine a second
+    BLAS thread per worker thrashed (items took 3–5× their ``--jobs 2`` time)."""
+    for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(name, "1")
+    import scipy.linalg  # noqa: F401  (loads scipy's BLAS before the limit)
     from threadpoolctl import threadpool_limits
 
     threadpool_limits(1)
