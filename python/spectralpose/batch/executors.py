@@ -206,8 +206,9 @@ def _worker_init_dask() -> None:
 
     The variables cover BLAS libraries loaded later (OpenBLAS reads them when it loads), and
     scipy's own OpenBLAS is loaded here first so that ``threadpool_limits`` reaches it: a
-    library loaded after the limit runs its default pool, and on a loaded machine a second
-    BLAS thread per worker thrashed (items took 3–5× their ``--jobs 2`` time)."""
+    library loaded after the limit runs its default pool (measured: with the limit set first,
+    scipy's OpenBLAS then reported 2 threads). ``run_item`` limits the BLAS again around each
+    item; this covers what runs outside it."""
     for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ.setdefault(name, "1")
     import scipy.linalg  # noqa: F401  (loads scipy's BLAS before the limit)
