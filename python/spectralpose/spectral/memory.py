@@ -12,8 +12,8 @@ spectrum allocates on top of the mesh (``benchmarks/RESULTS.md``, "Scaling"):
   per vertex.
 
 The terms are added as if all were alive at once (they are not quite: the basis is freed
-before the last copies), so the figure is an upper bound: it was 1.0–1.3× the measured peak
-growth from 25k to 400k vertices.
+before the last copies), so the figure is an upper bound: it was 1.04–1.32× the measured
+whole-process peak from 100k to 1M vertices (torus and TOSCA cat, k = 10–130).
 """
 
 from __future__ import annotations
