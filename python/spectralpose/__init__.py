@@ -6,7 +6,6 @@ from . import _compat
 from . import io as io  # the facade: mesh files and rig exports (spectralpose.io.save_gltf, ...)
 from .errors import (
     ConvergenceError,
-    InsufficientMemoryError,
     InvalidMeshError,
     MeshFileError,
     MeshQualityWarning,
@@ -90,7 +89,6 @@ __all__ = [
     "ConvergenceError",
     "Correspondence",
     "DifferentModelWarning",
-    "InsufficientMemoryError",
     "InvalidMeshError",
     "Joints",
     "LaplaceOperator",
