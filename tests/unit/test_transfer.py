@@ -30,14 +30,13 @@ PROPORTIONS = {
     "humanoid": FigureProportions(body=1.15, limbs=0.85, neck=1.2, girth=1.2),
 }
 
-# Measured with this file (benchmarks/RESULTS.md, "Pose transfer"): quadruped walk 0.0082,
-# gallop 0.0138, look 0.0193, crouch 0.0165 (rest pose 0.024-0.044); humanoid (with its
-# forward feet and nose, after the merge of issue 11's asymmetric figure) walk 0.0078, wave
-# 0.0063, sit 0.0249, star 0.0106 (ratios to rest 0.21-0.44). The issue's floor, 2% of the
-# diagonal for every pose, is NOT met by the humanoid's sit (the heat weights of a one-mesh
-# target: the target's own rig fitted to the truth reached 0.0164 there before the new feet).
+# Measured with this file (benchmarks/RESULTS.md, "Pose transfer"): quadruped walk 0.0083,
+# gallop 0.0143, look 0.0201, crouch 0.0170 (rest pose 0.024-0.044); humanoid walk 0.0125,
+# wave 0.0176, sit 0.0222, star 0.0169 (rest 0.030-0.058). The issue's floor, 2% of the
+# diagonal for every pose, is NOT met by the quadruped's look (0.0201) nor the humanoid's sit
+# (0.0222; the target's own rig fitted to the truth reaches 0.0164 there: the heat weights).
 #: Per kind: the worst pose measured + 10%.
-WORST = {"quadruped": 0.0221, "humanoid": 0.0274}
+WORST = {"quadruped": 0.0221, "humanoid": 0.0244}
 #: Every pose: at most this fraction of the untransferred (rest pose) error; measured worst
 #: 0.70 (quadruped look), 0.50 (humanoid wave); + 10%.
 RATIO = 0.77
