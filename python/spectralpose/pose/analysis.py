@@ -67,8 +67,8 @@ ON_BAD_MAP: tuple[OnBadMap, ...] = ("warn", "drop", "raise")
 MAP_CONFIDENCE_FLAG = 0.8
 
 #: Maps below this confidence (doubtful, not only flagged ones: TOSCA cat pose 2, 0.60 matched,
-#: scores 0.845 on one machine and 0.854 on another, by rounding alone) are repaired through other poses (the pose graph): the map is
-#: composed through up to :data:`REPAIR_ROUTES` trusted poses, those nearest in Shape-DNA to
+#: scores 0.845 on one machine and 0.854 on another, by rounding alone) are repaired through
+#: other poses (the pose graph): the map is composed through up to :data:`REPAIR_ROUTES` trusted poses, those nearest in Shape-DNA to
 #: the pose, and a route replaces the direct map when its confidence is higher by more than
 #: :data:`ROUTE_MARGIN`. Measured over all routes of 3 families (procedural quadruped, TOSCA
 #: cat and centaur): a composed route is usually less accurate than a good direct map (two
