@@ -68,14 +68,14 @@ MAP_CONFIDENCE_FLAG = 0.8
 
 #: Maps below this confidence (doubtful, not only flagged ones: TOSCA cat pose 2, 0.60 matched,
 #: scores 0.845 on one machine and 0.854 on another, by rounding alone) are repaired through
-#: other poses (the pose graph): the map is composed through up to :data:`REPAIR_ROUTES` trusted poses, those nearest in Shape-DNA to
-#: the pose, and a route replaces the direct map when its confidence is higher by more than
-#: :data:`ROUTE_MARGIN`. Measured over all routes of 3 families (procedural quadruped, TOSCA
-#: cat and centaur): a composed route is usually less accurate than a good direct map (two
-#: maps' errors add up), so routes are only tried for doubtful maps: those within the
-#: confidence's own error of the flag (its mean absolute error against the true fraction
-#: matched, ~0.1 over 171 maps of 11 families) — a threshold at the edge of a bad map's score
-#: (0.85) let the same pose go unrepaired on another CPU.
+#: other poses (the pose graph): the map is composed through up to :data:`REPAIR_ROUTES`
+#: trusted poses, those nearest in Shape-DNA to the pose, and a route replaces the direct map
+#: when its confidence is higher by more than :data:`ROUTE_MARGIN`. Measured over all routes
+#: of 3 families (procedural quadruped, TOSCA cat and centaur): a composed route is usually
+#: less accurate than a good direct map (two maps' errors add up), so routes are only tried
+#: for doubtful maps: those within the confidence's own error of the flag (its mean absolute
+#: error against the true fraction matched, ~0.1 over 171 maps of 11 families). A threshold
+#: at the edge of a bad map's score (0.85) let that pose go unrepaired on another CPU.
 REPAIR_BELOW = MAP_CONFIDENCE_FLAG + 0.1
 REPAIR_ROUTES = 2
 ROUTE_MARGIN = 0.02
