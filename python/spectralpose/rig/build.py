@@ -303,15 +303,7 @@ def _split_bending_bones(
         label[sel[far]] = new
     if len(names) == nj:
         return hier, label
-    par = np.array(parents)
-    order = [int(np.flatnonzero(par < 0)[0])]
-    i = 0
-    while i < len(order):
-        order.extend(int(c) for c in np.flatnonzero(par == order[i]))
-        i += 1
-    rank = np.empty(len(order), dtype=np.int64)
-    rank[order] = np.arange(len(order))
-    new_parents = np.array([rank[par[k]] if par[k] >= 0 else -1 for k in order], dtype=np.int64)
+    order, rank, new_parents = breadth_first(parents)
     out = dict(hier)
     out.update(
         parents=new_parents,
@@ -351,6 +343,22 @@ def _rigid_fits(x: np.ndarray, y: np.ndarray, label: np.ndarray, nj: int) -> tup
                 wt = _cauchy(xs @ r.T + t - ys)
             rot[p, j], trans[p, j] = r, t
     return rot, trans, ok
+
+
+def breadth_first(parents: object) -> tuple[list[int], np.ndarray, np.ndarray]:
+    """The joints of a tree (``parents``, -1 at the root) in breadth-first order from the root,
+    each old joint's new index, and the parents renumbered in that order (each parent then
+    comes before its children)."""
+    par = np.asarray(parents)
+    order = [int(np.flatnonzero(par < 0)[0])]
+    i = 0
+    while i < len(order):
+        order.extend(int(c) for c in np.flatnonzero(par == order[i]))
+        i += 1
+    rank = np.empty(len(order), dtype=np.int64)
+    rank[order] = np.arange(len(order))
+    new_parents = np.array([rank[par[k]] if par[k] >= 0 else -1 for k in order], dtype=np.int64)
+    return order, rank, new_parents
 
 
 def _pivots(

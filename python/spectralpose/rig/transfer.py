@@ -48,6 +48,7 @@ from scipy.optimize import linear_sum_assignment
 from ..errors import RigError, SkeletonMatchError
 from . import _quat
 from .animation import Animation
+from .build import breadth_first
 from .model import Pose, Rig, _readonly, dominant_joint
 from .weights import heat_weights
 
@@ -941,15 +942,7 @@ def retarget_rig(source_rig: Rig, target_rig: Rig, *, max_influences: int = 4) -
                 [_points_segment(x[sel], pts[k], pts[k + 1]) for k in range(len(ids))], axis=1
             )
             label[sel] = np.array(ids)[np.argmin(d, axis=1)]
-    par = np.array(parents)
-    order = [int(np.flatnonzero(par < 0)[0])]
-    i = 0
-    while i < len(order):
-        order.extend(int(c) for c in np.flatnonzero(par == order[i]))
-        i += 1
-    rank = np.empty(len(order), dtype=np.int64)
-    rank[order] = np.arange(len(order))
-    new_parents = np.array([rank[par[k]] if par[k] >= 0 else -1 for k in order], dtype=np.int64)
+    order, rank, new_parents = breadth_first(parents)
     hd = np.array(heads)[order]
     tl = np.array(tails)[order]
     lab = rank[np.maximum(label, 0)]
