@@ -63,7 +63,9 @@ ON_BAD_MAP: tuple[OnBadMap, ...] = ("warn", "drop", "raise")
 #: 80–90%). At 0.85 the recall would be 0.91 but 16% of the good maps flagged, and a good
 #: Sumner cat pose (0.94 matched) would sit at the flag (0.854). The constants of
 #: :func:`~spectralpose.correspondence.map_confidence` and this flag were chosen on that set
-#: among 60 combinations, so expect a little less on new data.
+#: among 60 combinations, so expect a little less on new data: judged leave-one-family-out
+#: over 11 families (merge 04cf442, reverted), the flag caught 0.79 of the bad maps and flagged
+#: 0.14 of the good ones.
 MAP_CONFIDENCE_FLAG = 0.8
 
 #: Maps below this confidence (doubtful, not only flagged ones: TOSCA cat pose 2, 0.60 matched,
@@ -74,7 +76,8 @@ MAP_CONFIDENCE_FLAG = 0.8
 #: of 3 families (procedural quadruped, TOSCA cat and centaur): a composed route is usually
 #: less accurate than a good direct map (two maps' errors add up), so routes are only tried
 #: for doubtful maps: those within the confidence's own error of the flag (its mean absolute
-#: error against the true fraction matched, ~0.1 over 171 maps of 11 families). A threshold
+#: error against the true fraction matched, ~0.1 over 171 maps of 11 families, measured by
+#: benchmarks/calibrate_confidence.py of merge 04cf442, reverted with it). A threshold
 #: at the edge of a bad map's score (0.85) let that pose go unrepaired on another CPU.
 REPAIR_BELOW = MAP_CONFIDENCE_FLAG + 0.1
 REPAIR_ROUTES = 2
