@@ -433,6 +433,39 @@ def test_torus_skeleton_has_a_cycle():
         build_rig_from_mesh(mesh)
 
 
+def _with_holes(mesh: sp.Mesh, centres: list, radius: float) -> sp.Mesh:
+    """``mesh`` without the faces whose centroid lies within ``radius`` of a centre."""
+    v, f = mesh.vertices, mesh.faces
+    c = v[f].mean(axis=1)
+    keep = np.all([np.linalg.norm(c - np.asarray(p), axis=1) > radius for p in centres], axis=0)
+    used, inverse = np.unique(f[keep], return_inverse=True)
+    return sp.Mesh.from_arrays(v[used], inverse.reshape(-1, 3))
+
+
+def test_a_loop_round_holes_is_cut_like_the_capped_surface():
+    """Two holes facing each other across a tube (genus 0 once capped) split its contours in
+    two: the skeleton gets a loop round them. The rig drops the thinner strand, as the capped
+    tube's skeleton would, and says so; a torus with a hole (genus 1 once capped) is a handle
+    and stays refused."""
+    from spectralpose.skeleton import extract_skeleton
+
+    closed = capsule()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the gate's open-surface warning
+        holed = _with_holes(closed, [(0.5, 0, 0), (-0.5, 0, 0)], 0.25)
+        assert holed.topology.n_boundary_loops == 2 and holed.topology.genus == 0
+        assert extract_skeleton(holed).n_cycles == 1
+        rig = build_rig_from_mesh(holed)
+        ring = _with_holes(torus(48, 24), [(1.35, 0, 0)], 0.15)
+    assert rig.n_joints == build_rig_from_mesh(closed).n_joints
+    assert len(rig.info["warnings"]) == 1 and "open holes" in rig.info["warnings"][0]
+    assert build_rig_from_mesh(closed).info["warnings"] == []
+    _check_weights(rig, 4)
+    assert ring.topology.n_boundary_loops == 1
+    with pytest.raises(RigError, match="genus 1"):
+        build_rig_from_mesh(ring)
+
+
 def test_build_errors(analysis, rig):
     # one rigid part is handled (the joints come from the skeleton's bending): same joints
     one_part = dataclasses.replace(analysis, parts=np.zeros_like(analysis.parts))

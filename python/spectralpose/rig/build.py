@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+import logging
 import time
 from typing import Literal
 
@@ -23,7 +25,9 @@ from .fit import (
 from .model import Rig, _readonly
 from .weights import candidate_joints, heat_weights, one_hot, solve_weights
 
-__all__ = ["WEIGHT_ITERATIONS", "build_rig", "build_rig_from_mesh"]
+__all__ = ["WEIGHT_ITERATIONS", "build_rig", "build_rig_from_mesh", "tree_skeleton"]
+
+log = logging.getLogger(__name__)
 
 WeightMethod = Literal["poses", "heat"]
 
@@ -34,6 +38,154 @@ WEIGHT_ITERATIONS = 3
 #: Gauss-Newton iterations of each refit in the later alternations (each starts from the
 #: previous alternation's pose).
 REFIT_ITERATIONS = 5
+
+
+def tree_skeleton(skeleton: object) -> object:
+    """``skeleton`` with its cycles cut: the minimum spanning tree by edge length (each cycle
+    loses its longest edge: a loop round a hole, or two limbs touching, closes through the
+    longest stretch of skeleton). The nodes (and the vertices they carry) are kept;
+    ``info["cut_cycles"]`` counts the cuts."""
+    import networkx as nx
+
+    from ..skeleton import Skeleton
+
+    if not isinstance(skeleton, Skeleton):
+        raise TypeError(f"skeleton: expected a Skeleton (got {type(skeleton).__name__})")
+    tree = nx.minimum_spanning_tree(skeleton.graph, weight="length")
+    edges = np.array(sorted((min(a, b), max(a, b)) for a, b in tree.edges()), dtype=np.int64)
+    edges = edges.reshape(-1, 2)
+    deg = np.bincount(edges.ravel(), minlength=skeleton.n_nodes)
+    kind = np.where(deg == 1, "end", np.where(deg >= 3, "branch", "regular"))
+    info = dict(skeleton.info)
+    info["cut_cycles"] = skeleton.n_cycles
+    return dataclasses.replace(
+        skeleton, edges=edges, node_kind=kind.astype(skeleton.node_kind.dtype), info=info
+    )
+
+
+def _filled_genus(skeleton: object, mesh: Mesh) -> int:
+    """Genus of the surface the skeleton was built on (its component of ``mesh``) with every
+    hole capped by a disk: ``(2 - chi - b) / 2`` for Euler characteristic ``chi`` and ``b``
+    boundary loops."""
+    from ..mesh import topology_numpy
+
+    field = np.asarray(getattr(skeleton, "field", np.zeros(0)))
+    faces = mesh.faces
+    if field.shape[0] == mesh.n_vertices:
+        faces = faces[np.isfinite(field[faces]).all(axis=1)]
+    used, inverse = np.unique(faces, return_inverse=True)
+    topo = topology_numpy(mesh.vertices[used], inverse.reshape(-1, 3).astype(np.int64))
+    return topo.genus
+
+
+def _acyclic(skeleton: object, mesh: Mesh, notes: list[str]) -> object:
+    """The skeleton as a tree, or a :class:`RigError` for a genuine handle.
+
+    Every cycle of a Reeb graph (so of the skeleton made from it) lifts to a loop of the
+    surface that no contour contracts: on a closed surface there are exactly genus such
+    cycles (a torus: one). A surface with open holes (scan holes, eye and mouth openings)
+    has more loops: one round each hole. When the surface with its holes capped has genus 0
+    (:func:`_filled_genus`), no loop goes round a handle, so every cycle goes round a hole:
+    an artefact of missing surface, which the capped surface's skeleton would not have. Those
+    cycles are removed (:func:`_cut_hole_cycles`) and the cut noted in ``notes`` (the rig's
+    ``info["warnings"]``) and logged. A capped genus > 0 is a handle (a torus, limbs fused
+    where they touch): refused, since no tree of bones can follow it. The rule reads only the
+    mesh's topology, not the loop's size, so it has nothing to tune."""
+    from ..skeleton import Skeleton
+
+    if not isinstance(skeleton, Skeleton) or not skeleton.n_cycles:
+        return skeleton
+    genus = _filled_genus(skeleton, mesh)
+    if genus > 0:
+        raise RigError(
+            f"skeleton: has {skeleton.n_cycles} cycle(s) and the surface has genus {genus} "
+            "(a handle: a torus, or limbs fused where they touch); a rig needs a tree: pass "
+            "a genus-0 model (open holes are fine) or a skeleton without cycles"
+        )
+    note = (
+        f"skeleton: {skeleton.n_cycles} cycle(s) round open holes of a genus-0 surface "
+        "(a loop round missing surface, not a handle) removed; check the bones near the holes"
+    )
+    log.warning(note)
+    notes.append(note)
+    return _cut_hole_cycles(skeleton)
+
+
+def _cut_hole_cycles(skeleton: object) -> object:
+    """``skeleton`` with every cycle removed the way capping its hole would: a loop round a
+    hole is two strands of one piece of body, so the thinner strand goes.
+
+    The cycle's *attachments* are its nodes where the rest of the skeleton hangs (degree >= 3).
+    With two or more, the cycle is strands between attachments (a tube with holes on both
+    sides: two parallel strands); the strand carrying the fewest vertices is removed, and its
+    vertices join the nearest kept node. With one attachment (a head with eye holes: a loop
+    hanging from the neck) the loop is opened next to the attachment, at the longer of its
+    two edges there, so that it stays one chain (a head), not two prongs. With none (the whole
+    skeleton a ring) it loses its longest edge."""
+    import networkx as nx
+
+    from ..skeleton import Skeleton
+
+    assert isinstance(skeleton, Skeleton)
+    g = nx.Graph(skeleton.graph)
+    nodes = skeleton.nodes
+    count = np.bincount(skeleton.node_of_vertex[skeleton.node_of_vertex >= 0], minlength=len(nodes))
+    removed: set[int] = set()
+    while True:
+        cycles = nx.cycle_basis(g)
+        if not cycles:
+            break
+        cyc = min(cycles, key=len)
+        n = len(cyc)
+        att = [i for i, v in enumerate(cyc) if g.degree(v) >= 3]
+        if len(att) >= 2:
+            strands = []
+            for a, b in zip(att, att[1:] + [att[0] + n], strict=True):
+                strands.append([cyc[i % n] for i in range(a, b + 1)])
+            weakest = min(strands, key=lambda st: (int(count[st[1:-1]].sum()), len(st)))
+            if len(weakest) > 2:
+                g.remove_nodes_from(weakest[1:-1])
+                removed.update(weakest[1:-1])
+            else:
+                g.remove_edge(weakest[0], weakest[1])
+        elif att:
+            i = att[0]
+            j, prev, nxt = cyc[i], cyc[i - 1], cyc[(i + 1) % n]
+            far = max((prev, nxt), key=lambda v: g.edges[j, v]["length"])
+            g.remove_edge(j, far)
+        else:
+            edges = list(zip(cyc, cyc[1:] + cyc[:1], strict=True))
+            g.remove_edge(*max(edges, key=lambda e: g.edges[e]["length"]))
+    keep = np.array([i not in removed for i in range(len(nodes))])
+    new = np.cumsum(keep) - 1
+    kept = np.flatnonzero(keep)
+    node_of_vertex = skeleton.node_of_vertex.copy()
+    if removed:
+        gone = np.flatnonzero(~keep)
+        _, nearest = cKDTree(nodes[kept]).query(nodes[gone])
+        to = np.full(len(nodes), -1, dtype=np.int64)
+        to[kept] = np.arange(kept.size)
+        to[gone] = nearest
+        inside = node_of_vertex >= 0
+        node_of_vertex[inside] = to[node_of_vertex[inside]]
+    value = skeleton.node_value
+    edges = np.array(
+        [(a, b) if value[a] <= value[b] else (b, a) for a, b in g.edges()], dtype=np.int64
+    ).reshape(-1, 2)
+    edges = new[edges]
+    deg = np.bincount(edges.ravel(), minlength=kept.size)
+    kind = np.where(deg == 1, "end", np.where(deg >= 3, "branch", "regular"))
+    info = dict(skeleton.info)
+    info["cut_cycles"] = skeleton.n_cycles
+    return dataclasses.replace(
+        skeleton,
+        nodes=nodes[kept],
+        edges=edges,
+        node_of_vertex=node_of_vertex,
+        node_kind=kind.astype(skeleton.node_kind.dtype),
+        node_value=value[kept],
+        info=info,
+    )
 
 
 def _hierarchy(skel: object, joints: object) -> dict:
@@ -180,15 +332,17 @@ def build_rig(
         spectra = analysis.spectra
         spec = spectra[analysis.parameters.reference] if spectra is not None else None
         skeleton = extract_skeleton(ref, spectrum=spec)
-    if joints is None:
+    notes: list[str] = []
+    if joints is None:  # given joints belong to the given skeleton: no cut
         from ..skeleton.joints import detect_joints
 
+        skeleton = _acyclic(skeleton, ref, notes)
         joints = detect_joints(skeleton, analysis)  # type: ignore[arg-type]
     t_skel = time.perf_counter() - t0
     hier = _hierarchy(skeleton, joints)
     label = _fill_labels(ref.vertices, hier["label"])
     nj = len(hier["names"])
-    info: dict = {"n_poses": len(analysis.meshes)}
+    info: dict = {"n_poses": len(analysis.meshes), "warnings": notes}
     t1 = time.perf_counter()
     targets = analysis.matched_positions()
     if SPLIT_RATIO > 0:  # both weight methods: the same skeleton
@@ -491,9 +645,11 @@ def build_rig_from_mesh(
         from ..skeleton import extract_skeleton
 
         skeleton = extract_skeleton(mesh)
-    if joints is None:
+    notes: list[str] = []
+    if joints is None:  # given joints belong to the given skeleton: no cut
         from ..skeleton.joints import detect_joints
 
+        skeleton = _acyclic(skeleton, mesh, notes)
         joints = detect_joints(skeleton)  # type: ignore[arg-type]
     hier = _hierarchy(skeleton, joints)
     if hier["label"].shape[0] != mesh.n_vertices:
@@ -511,4 +667,4 @@ def build_rig_from_mesh(
         max_influences=k_max,
         parents=hier["parents"],
     )
-    return _make(mesh, hier, w, "heat", {}, None)
+    return _make(mesh, hier, w, "heat", {"warnings": notes}, None)

@@ -48,7 +48,7 @@ from scipy.optimize import linear_sum_assignment
 from ..errors import RigError, SkeletonMatchError
 from . import _quat
 from .animation import Animation
-from .build import breadth_first
+from .build import breadth_first, tree_skeleton
 from .model import Pose, Rig, _readonly, dominant_joint
 from .weights import heat_weights
 
@@ -1008,29 +1008,6 @@ def _points_segment(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.linalg.norm(a + t[:, None] * ab - x, axis=1)
 
 
-def _tree_skeleton(skeleton: object) -> object:
-    """``skeleton`` with its cycles cut: the minimum spanning tree by edge length (each cycle
-    loses its longest edge: a hole or handle of the surface, or two limbs touching, closes a
-    loop through the longest stretch of skeleton)."""
-    import dataclasses
-
-    import networkx as nx
-
-    from ..skeleton import Skeleton
-
-    assert isinstance(skeleton, Skeleton)
-    tree = nx.minimum_spanning_tree(skeleton.graph, weight="length")
-    edges = np.array(sorted((min(a, b), max(a, b)) for a, b in tree.edges()), dtype=np.int64)
-    edges = edges.reshape(-1, 2)
-    deg = np.bincount(edges.ravel(), minlength=skeleton.n_nodes)
-    kind = np.where(deg == 1, "end", np.where(deg >= 3, "branch", "regular"))
-    info = dict(skeleton.info)
-    info["cut_cycles"] = skeleton.n_cycles
-    return dataclasses.replace(
-        skeleton, edges=edges, node_kind=kind.astype(skeleton.node_kind.dtype), info=info
-    )
-
-
 def target_rig(source_rig: Rig, mesh: object, *, max_influences: int = 4) -> Rig:
     """The rig of a target character given as one mesh, jointed like ``source_rig``: the entry
     point of a pose transfer onto a character with a single pose.
@@ -1074,6 +1051,6 @@ def target_rig(source_rig: Rig, mesh: object, *, max_influences: int = 4) -> Rig
             SpectralPoseWarning,
             stacklevel=2,
         )
-        skeleton = _tree_skeleton(skeleton)  # type: ignore[assignment]
+        skeleton = tree_skeleton(skeleton)  # type: ignore[assignment]
     plain = build_rig_from_mesh(mesh, skeleton=skeleton, max_influences=max_influences)
     return retarget_rig(source_rig, plain, max_influences=max_influences)
