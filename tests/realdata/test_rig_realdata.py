@@ -122,3 +122,45 @@ def test_leave_one_pose_out(name):
     e = np.linalg.norm(rig.deform(pose) - truth, axis=1) / rig.diagonal
     print(f"\n{name} leave-one-out (pose {p}): mean {e.mean():.4f}")
     assert e.mean() <= LOO_BOUNDS[name], e.mean()
+
+
+#: TOSCA cat and victoria (open surfaces: 2 and 3 holes; genus 0 once capped): their
+#: skeletons have a loop round the holes (the cat's and victoria's heads), removed as the
+#: capped surface's skeleton would have it (rig.build._acyclic, noted in rig.info["warnings"])
+#: instead of refused. First TOSCA_RIG_POSES poses of each (the reference and two more: each
+#: family's analysis costs ~1 min here). Measured with this test: see TOSCA_BOUNDS' comment.
+TOSCA_RIG_POSES = 3
+
+#: Measured with this file (mean / p95 of the diagonal, benchmarks/RESULTS.md, "Rig", "Other
+#: characters"): cat 0.0134 / 0.0335 (31 joints), victoria 0.0083 / 0.0258 (28 joints).
+#: Bounds: measured + 15%, as above. All poses (script, not CI): cat 6 poses 0.0129 / 0.0368
+#: (heat 0.0138 / 0.0372), victoria 4 poses 0.0075 / 0.0218 (heat 0.0075 / 0.0245). The
+#: issue's targets (1.0% / 3%): victoria met, the cat NOT (like Sumner's cat).
+TOSCA_BOUNDS = {"cat": (0.0154, 0.0385), "victoria": (0.0095, 0.0297)}
+
+
+@cache
+def tosca_poses(name: str) -> list:
+    root = require_data(f"tosca/{name}/{name}0.off")
+    files = sorted(
+        (root / "tosca" / name).glob(f"{name}*.off"), key=lambda p: int(p.stem[len(name) :])
+    )[:TOSCA_RIG_POSES]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", MeshQualityWarning)
+        return [load_mesh(f) for f in files]
+
+
+@pytest.mark.parametrize("name", ["cat", "victoria"])
+def test_tosca_rig_with_holes_in_the_head(name):
+    meshes = tosca_poses(name)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        a = analyze_poses(meshes, jobs=2)
+    rig = build_rig(a)
+    assert any("open holes" in w for w in rig.info["warnings"]), rig.info["warnings"]
+    w = rig.weights
+    assert np.diff(w.indptr).max() <= 4 and w.data.min() >= 0
+    e = errors(rig, a)
+    mean, p95 = e.mean(), np.percentile(e, 95)
+    print(f"\ntosca {name} poses: {rig.n_joints} joints, mean {mean:.4f} p95 {p95:.4f}")
+    assert mean <= TOSCA_BOUNDS[name][0] and p95 <= TOSCA_BOUNDS[name][1], (mean, p95)

@@ -252,9 +252,18 @@ def item_rig_stage(
     from ..viz.report import resolve_up
 
     if getattr(skeleton, "n_cycles", 0):
+        from ..rig.build import capped_genus
+
         n = skeleton.n_cycles
-        summary["rig"] = {"skipped": f"the skeleton has {n} cycle(s); a rig needs a tree"}
-        return None
+        genus = capped_genus(skeleton, analysis.reference)
+        if genus > 0:
+            summary["rig"] = {
+                "skipped": f"the skeleton has {n} cycle(s) and the surface genus {genus}; a "
+                "rig needs a tree"
+            }
+            return None
+        # loops round open holes: build_rig removes them and detects its own joints
+        joints = None
     try:
         files, summary["rig"] = rig_stage(
             out,

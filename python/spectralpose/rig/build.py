@@ -25,7 +25,13 @@ from .fit import (
 from .model import Rig, _readonly
 from .weights import candidate_joints, heat_weights, one_hot, solve_weights
 
-__all__ = ["WEIGHT_ITERATIONS", "build_rig", "build_rig_from_mesh", "tree_skeleton"]
+__all__ = [
+    "WEIGHT_ITERATIONS",
+    "build_rig",
+    "build_rig_from_mesh",
+    "capped_genus",
+    "tree_skeleton",
+]
 
 log = logging.getLogger(__name__)
 
@@ -63,7 +69,7 @@ def tree_skeleton(skeleton: object) -> object:
     )
 
 
-def _filled_genus(skeleton: object, mesh: Mesh) -> int:
+def capped_genus(skeleton: object, mesh: Mesh) -> int:
     """Genus of the surface the skeleton was built on (its component of ``mesh``) with every
     hole capped by a disk: ``(2 - chi - b) / 2`` for Euler characteristic ``chi`` and ``b``
     boundary loops."""
@@ -85,7 +91,7 @@ def _acyclic(skeleton: object, mesh: Mesh, notes: list[str]) -> object:
     surface that no contour contracts: on a closed surface there are exactly genus such
     cycles (a torus: one). A surface with open holes (scan holes, eye and mouth openings)
     has more loops: one round each hole. When the surface with its holes capped has genus 0
-    (:func:`_filled_genus`), no loop goes round a handle, so every cycle goes round a hole:
+    (:func:`capped_genus`), no loop goes round a handle, so every cycle goes round a hole:
     an artefact of missing surface, which the capped surface's skeleton would not have. Those
     cycles are removed (:func:`_cut_hole_cycles`) and the cut noted in ``notes`` (the rig's
     ``info["warnings"]``) and logged. A capped genus > 0 is a handle (a torus, limbs fused
@@ -95,7 +101,7 @@ def _acyclic(skeleton: object, mesh: Mesh, notes: list[str]) -> object:
 
     if not isinstance(skeleton, Skeleton) or not skeleton.n_cycles:
         return skeleton
-    genus = _filled_genus(skeleton, mesh)
+    genus = capped_genus(skeleton, mesh)
     if genus > 0:
         raise RigError(
             f"skeleton: has {skeleton.n_cycles} cycle(s) and the surface has genus {genus} "
@@ -106,7 +112,7 @@ def _acyclic(skeleton: object, mesh: Mesh, notes: list[str]) -> object:
         f"skeleton: {skeleton.n_cycles} cycle(s) round open holes of a genus-0 surface "
         "(a loop round missing surface, not a handle) removed; check the bones near the holes"
     )
-    log.warning(note)
+    log.info(note)
     notes.append(note)
     return _cut_hole_cycles(skeleton)
 
