@@ -160,8 +160,8 @@ def _cut_hole_cycles(skeleton: object) -> object:
             far = max((prev, nxt), key=lambda v: g.edges[j, v]["length"])
             g.remove_edge(j, far)
         else:
-            edges = list(zip(cyc, cyc[1:] + cyc[:1], strict=True))
-            g.remove_edge(*max(edges, key=lambda e: g.edges[e]["length"]))
+            ring = list(zip(cyc, cyc[1:] + cyc[:1], strict=True))
+            g.remove_edge(*max(ring, key=lambda e: g.edges[e]["length"]))
     keep = np.array([i not in removed for i in range(len(nodes))])
     new = np.cumsum(keep) - 1
     kept = np.flatnonzero(keep)
