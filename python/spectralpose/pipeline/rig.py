@@ -81,6 +81,8 @@ def rig_stage(
     from ..rig import build_rig, interpolate, save_bvh, save_gltf
 
     t0 = time.perf_counter()
+    if getattr(skeleton, "n_cycles", 0):
+        joints = None  # build_rig removes loops round holes (or refuses a handle), new joints
     rig = build_rig(analysis, skeleton=skeleton, joints=joints)
     t_build = time.perf_counter() - t0
     poses = [rig.fit_pose(p) for p in range(len(analysis.meshes))]
@@ -112,6 +114,7 @@ def rig_stage(
         },
         "animation": {"fps": FPS, "n_frames": anim.n_frames, "key_seconds": KEY_SECONDS},
         "seconds": {"build": t_build, "fit": t_fit},
+        "warnings": list(rig.info.get("warnings", [])),
     }
     if segmentations:
         summary["segmentation"] = bone_segmentation(rig, analysis, segmentations)
@@ -228,7 +231,7 @@ def rig_files(
     if params.figures:
         write_text_atomic(out / "index.html", (out / "rig.html").read_text(encoding="utf-8"))
         files["report"] = "index.html"
-    return {**summary, "files": files, "warnings": caught}
+    return {**summary, "files": files, "warnings": caught + summary.get("warnings", [])}
 
 
 def item_rig_stage(
