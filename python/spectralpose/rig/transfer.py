@@ -48,7 +48,7 @@ from scipy.optimize import linear_sum_assignment
 from ..errors import RigError, SkeletonMatchError
 from . import _quat
 from .animation import Animation
-from .build import breadth_first, tree_skeleton
+from .build import breadth_first, capped_genus, tree_skeleton
 from .model import Pose, Rig, _readonly, dominant_joint
 from .weights import heat_weights
 
@@ -1012,9 +1012,10 @@ def target_rig(source_rig: Rig, mesh: object, *, max_influences: int = 4) -> Rig
     """The rig of a target character given as one mesh, jointed like ``source_rig``: the entry
     point of a pose transfer onto a character with a single pose.
 
-    :func:`~spectralpose.rig.build_rig_from_mesh` on the mesh's skeleton (cycles, from holes
-    or handles of the surface, cut by a minimum spanning tree, with a warning), then
-    :func:`retarget_rig`.
+    :func:`~spectralpose.rig.build_rig_from_mesh` on the mesh's skeleton, then
+    :func:`retarget_rig`. Cycles round open holes of a surface of genus 0 once capped are
+    removed by ``build_rig_from_mesh`` (noted in ``info["warnings"]``); those of a handle
+    (genus > 0) are cut here by a minimum spanning tree, with a warning.
 
     Parameters
     ----------
@@ -1043,7 +1044,9 @@ def target_rig(source_rig: Rig, mesh: object, *, max_influences: int = 4) -> Rig
     if not isinstance(mesh, Mesh):
         raise RigError(f"mesh: expected a spectralpose.Mesh (got {type(mesh).__name__})")
     skeleton = extract_skeleton(mesh)
-    if skeleton.n_cycles:
+    # loops round open holes of a genus-0 surface: build_rig_from_mesh removes them (noted in
+    # the rig's info["warnings"]); handles are cut here, with a warning, to transfer anyway
+    if skeleton.n_cycles and capped_genus(skeleton, mesh) > 0:
         warnings.warn(
             f"mesh: its skeleton has {skeleton.n_cycles} cycle(s) (holes or handles of the "
             "surface); cut at their longest edge to make a tree: check the matched limbs in the "
