@@ -164,3 +164,27 @@ def test_batch_segmentation_score_uses_the_rig_bones(tmp_path):
     )
     # measured: bones 0.810, parts 0.504
     assert bones["rand_index_mean"] >= 0.75 and bones["rand_index_mean"] > parts["rand_index_mean"]
+
+
+def test_batch_skips_the_rig_of_a_handle_only(tmp_path):
+    """A torus (genus 1) gets no rig and says why; the check reads the surface's genus, so a
+    skeleton's loop round open holes would go on to build_rig (test_rig: holed capsule)."""
+    import types
+    import warnings
+
+    from spectralpose.samples import torus
+    from spectralpose.skeleton import extract_skeleton
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        mesh = torus(48, 24)
+        skel = extract_skeleton(mesh)
+    assert skel.n_cycles == 1
+    summary: dict = {}
+    out = rig_pipeline.item_rig_stage(
+        tmp_path, types.SimpleNamespace(reference=mesh), skel, None, None, None, summary
+    )
+    assert out is None
+    assert summary["rig"] == {
+        "skipped": "the skeleton has 1 cycle(s) and the surface genus 1; a rig needs a tree"
+    }
