@@ -35,6 +35,8 @@ CAT = Path("tosca") / "cat" / "cat0.off"
 
 #: (n_u, n_v) of each torus grid: 2·n_v² vertices.
 TORUS_GRIDS = {"torus-5k": (100, 50), "torus-25k": (224, 112), "torus-100k": (448, 224)}
+#: Meshes only the defaults and scaling benchmarks use (not in ``MESHES``: minutes per case).
+XL_GRIDS = {"torus-400k": (896, 448)}
 CAT_MESHES = ("cat-5k", "cat-28k", "cat-111k")
 MESHES = (*TORUS_GRIDS, *CAT_MESHES)
 LARGE_MESHES = ("torus-100k", "cat-111k")
@@ -84,8 +86,8 @@ def _decimate(v: np.ndarray, f: np.ndarray, max_faces: int) -> tuple[np.ndarray,
 @cache
 def mesh_arrays(name: str) -> tuple[np.ndarray, np.ndarray]:
     """Vertex (n, 3) float64 and face (m, 3) int64 arrays of a named benchmark mesh, read-only."""
-    if name in TORUS_GRIDS:
-        v, f = torus(*TORUS_GRIDS[name])
+    if name in TORUS_GRIDS or name in XL_GRIDS:
+        v, f = torus(*{**TORUS_GRIDS, **XL_GRIDS}[name])
     elif name in CAT_MESHES:
         path = data_root() / CAT
         if not path.is_file():
@@ -101,7 +103,9 @@ def mesh_arrays(name: str) -> tuple[np.ndarray, np.ndarray]:
                 np.ascontiguousarray(f, dtype=np.int64),
             )
     else:
-        raise ValueError(f"name: unknown benchmark mesh {name!r}; use one of {MESHES}")
+        raise ValueError(
+            f"name: unknown benchmark mesh {name!r}; use one of {(*MESHES, *XL_GRIDS)}"
+        )
     v.setflags(write=False)
     f.setflags(write=False)
     return v, f

@@ -6,6 +6,7 @@ from . import _compat
 from . import io as io  # the facade: mesh files and rig exports (spectralpose.io.save_gltf, ...)
 from .errors import (
     ConvergenceError,
+    InsufficientMemoryError,
     InvalidMeshError,
     MeshFileError,
     MeshQualityWarning,
@@ -89,6 +90,7 @@ __all__ = [
     "ConvergenceError",
     "Correspondence",
     "DifferentModelWarning",
+    "InsufficientMemoryError",
     "InvalidMeshError",
     "Joints",
     "LaplaceOperator",

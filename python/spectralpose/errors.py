@@ -7,6 +7,7 @@ from __future__ import annotations
 
 __all__ = [
     "ConvergenceError",
+    "InsufficientMemoryError",
     "InvalidMeshError",
     "MeshFileError",
     "MeshQualityWarning",
@@ -59,6 +60,18 @@ class SkeletonMatchError(RigError):
 
 class ConvergenceError(SpectralPoseError, RuntimeError):
     """An iterative solver did not converge in its iteration budget."""
+
+
+class InsufficientMemoryError(SpectralPoseError, MemoryError):
+    """A computation was refused up front: its estimated memory exceeds what is available.
+
+    ``needed`` and ``available`` are in bytes; the message says how to make it fit.
+    """
+
+    def __init__(self, message: str, *, needed: int, available: int) -> None:
+        super().__init__(message)
+        self.needed = int(needed)
+        self.available = int(available)
 
 
 class SpectralPoseWarning(UserWarning):

@@ -9,6 +9,8 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
+import time
 import warnings
 from pathlib import Path
 
@@ -310,13 +312,78 @@ def test_dask_localcluster_matches_local_run(tmp_path):
         # that ran it), not in the CLI process nor anywhere else
         with distributed.Client(address, timeout="20s") as client:
             pids = set(client.run(os.getpid).values())
+            addresses = set(client.scheduler_info()["workers"])
         assert len(pids) == 2
         host = socket.gethostname()
         workers = {r["worker"] for r in records(remote).values()}
         assert workers and workers <= {f"{host}:{pid}" for pid in pids}, (workers, pids)
+        # and each record names the Dask worker (its address) that produced it
+        dask_workers = {r["dask_worker"] for r in records(remote).values()}
+        assert dask_workers and dask_workers <= addresses, (dask_workers, addresses)
         assert_same_results(local, remote, names)
         assert (local / "shape_dna.csv").read_text() == (remote / "shape_dna.csv").read_text()
     finally:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             cluster.close()
+
+
+def _kill_first_item_in_progress(items: Path, stop: threading.Event, killed: dict) -> None:
+    """SIGKILL the worker process of the first item seen in progress (its hidden temporary
+    folder ``.<id>.tmp-<pid>-<hex>`` names the process), once."""
+    while not stop.is_set():
+        for p in items.glob(".*.tmp-*") if items.is_dir() else ():
+            item, rest = p.name[1:].rsplit(".tmp-", 1)
+            pid = int(rest.split("-")[0])
+            if pid == os.getpid():
+                continue
+            os.kill(pid, signal.SIGKILL)
+            killed.update(item=item, pid=pid, folder=p.name)
+            return
+        time.sleep(0.005)
+
+
+@pytest.mark.filterwarnings("ignore")
+def test_dask_worker_killed_mid_item_costs_only_that_item_a_retry(tmp_path):
+    """A worker process killed while it holds an item: the item runs again on a worker, every
+    item ends "ok" with the in-process run's results, and nothing half-written is left."""
+    distributed = pytest.importorskip("distributed")
+    inp = tmp_path / "in"
+    names = good_meshes(inp)
+    local = tmp_path / "local"
+    assert run_batch(inp, local, parameters=FAST).ok
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        cluster = distributed.LocalCluster(
+            n_workers=2,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+        )
+    out = tmp_path / "dask"
+    killed: dict = {}
+    stop = threading.Event()
+    killer = threading.Thread(
+        target=_kill_first_item_in_progress, args=(out / "items", stop, killed), daemon=True
+    )
+    killer.start()
+    try:
+        result = run_batch(inp, out, parameters=FAST, scheduler=cluster.scheduler_address)
+    finally:
+        stop.set()
+        killer.join()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            cluster.close()
+    assert killed, "no item was caught in progress"
+    assert result.ok and len(result.records) == len(names)
+    recs = records(out)
+    assert set(recs) == set(names)
+    again = recs[killed["item"]]
+    assert again["status"] == "ok" and again["computed"]
+    assert again["worker"] != f"{socket.gethostname()}:{killed['pid']}"  # ran again elsewhere
+    assert all(r["dask_worker"] for r in recs.values())
+    # complete item folders only: no temporary (half-written) folder is left behind
+    assert sorted(p.name for p in (out / "items").iterdir()) == sorted(names)
+    assert_same_results(local, out, names)

@@ -16,6 +16,7 @@ import time
 from collections.abc import Callable, Iterable, Sequence
 from typing import Any
 
+from ..spectral.parallel import available_cores, set_thread_budget
 from .items import BatchError, BatchItem, crashed_record, largest_first
 
 __all__ = ["dask_client", "run_dask", "run_local"]
@@ -23,8 +24,9 @@ __all__ = ["dask_client", "run_dask", "run_local"]
 log = logging.getLogger(__name__)
 
 
-def _worker_init(batch_pid: int) -> None:  # pragma: no cover - runs in the worker processes
-    """One BLAS thread per worker; die with the batch process so kill -9 leaves no orphan.
+def _worker_init(batch_pid: int, workers: int = 1) -> None:  # pragma: no cover - in workers
+    """One BLAS thread per worker, cores // workers spectrum threads (one each when there are
+    as many workers as cores); die with the batch process so kill -9 leaves no orphan.
 
     Under forkserver a worker's parent is the fork server, not the batch process, so
     PR_SET_PDEATHSIG alone does not fire when the batch is killed (measured: the workers and
@@ -38,6 +40,7 @@ def _worker_init(batch_pid: int) -> None:  # pragma: no cover - runs in the work
         threadpool_limits(1)
     except ImportError:
         pass
+    set_thread_budget(max(1, available_cores() // max(1, workers)))
     if sys.platform.startswith("linux"):
         with contextlib.suppress(Exception):
             import ctypes
@@ -79,7 +82,10 @@ def _process_pool(workers: int) -> Any:
 
     ctx = multiprocessing.get_context("forkserver" if sys.platform.startswith("linux") else None)
     return ProcessPoolExecutor(
-        max_workers=workers, mp_context=ctx, initializer=_worker_init, initargs=(os.getpid(),)
+        max_workers=workers,
+        mp_context=ctx,
+        initializer=_worker_init,
+        initargs=(os.getpid(), workers),
     )
 
 
@@ -147,15 +153,21 @@ def run_dask(
     task: Task, items: Sequence[BatchItem], connection: tuple[Any, Any]
 ) -> Iterable[dict[str, Any]]:
     """Records of ``task`` over ``items`` on a Dask cluster (a :func:`dask_client` connection,
-    closed at the end), largest items first; a lost worker fails its item alone."""
+    closed at the end), largest items first.
+
+    A worker that dies (killed, out of memory) costs only the items it held: the scheduler
+    hands them to another worker (up to ``distributed.scheduler.allowed-failures`` times,
+    3 by default; then the item alone gets a "failed" record). Its half-written result folder
+    is a hidden temporary one, removed at the end of the batch. Each record names the Dask
+    worker that produced it (``dask_worker``: its address)."""
     from distributed import as_completed
 
     client, cluster = connection
     try:
-        client.run(_worker_init_dask)
         order = largest_first(items)
         futures = {
             client.submit(
+                _on_dask_worker,
                 task,
                 it,
                 pure=False,
@@ -174,7 +186,33 @@ def run_dask(
             cluster.close()
 
 
-def _worker_init_dask() -> None:  # pragma: no cover - runs on the Dask workers
+def _on_dask_worker(task: Task, item: BatchItem) -> dict[str, Any]:
+    """``task(item)`` on a Dask worker, with the worker's address in the record. The thread
+    caps are set here, per task, so that a worker the nanny restarted has them too."""
+    _worker_init_dask()
+    record = task(item)
+    try:
+        from distributed import get_worker
+
+        record["dask_worker"] = get_worker().address
+    except (ImportError, ValueError):  # not on a worker (a test calling it directly)
+        record["dask_worker"] = None
+    return record
+
+
+def _worker_init_dask() -> None:
+    """On a Dask worker (before every task): one BLAS thread and one spectrum thread — a
+    worker's threads are the cluster's unit of parallelism.
+
+    The variables cover BLAS libraries loaded later (OpenBLAS reads them when it loads), and
+    scipy's own OpenBLAS is loaded here first so that ``threadpool_limits`` reaches it: a
+    library loaded after the limit runs its default pool (measured: with the limit set first,
+    scipy's OpenBLAS then reported 2 threads). ``run_item`` limits the BLAS again around each
+    item; this covers what runs outside it."""
+    for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(name, "1")
+    import scipy.linalg  # noqa: F401  (loads scipy's BLAS before the limit)
     from threadpoolctl import threadpool_limits
 
     threadpool_limits(1)
+    set_thread_budget(1)

@@ -10,7 +10,8 @@ so an item folder is either complete or absent), ``OUT/summary.jsonl`` (one JSON
 | "failed", ``computed`` (False when ``--resume`` found it complete), ``kind``, ``label``,
 ``inputs``, ``n_meshes``, ``folder``, ``seconds``, ``timings``, ``error`` (``{"type",
 "message", "traceback"}`` or null), ``failed_inputs`` (``[{"path", "type", "message"}]``),
-``params_hash``, ``worker``, ``finished``), ``OUT/batch.json``
+``params_hash``, ``worker`` (host:pid of the process that ran it), ``finished``, and on Dask
+``dask_worker``, the address of the worker), ``OUT/batch.json``
 (parameters, counts, wall time, throughput; items: ``n_items`` = ``n_ok`` + ``n_partial`` +
 ``n_failed``; files: ``n_meshes`` = ``n_analysed`` + ``n_reused_files`` (``--resume``) +
 ``n_failed_files``, the last = ``n_files_in_failed_items`` + ``n_files_left_out``),
@@ -37,6 +38,7 @@ from typing import Any
 from .._files import dumps, file_digest, write_text_atomic
 from ..pipeline.parameters import BatchParameters
 from ..pipeline.stages import analyze_files, error_info, params_hash, utc_now, versions
+from ..spectral.parallel import limited_threads
 from .evaluation import retrieval as shape_dna_retrieval
 from .executors import dask_client, run_dask, run_local
 from .items import BatchError, BatchItem, GroupBy, collect_items, failed_record
@@ -213,7 +215,9 @@ def run_item(
         items_dir.mkdir(parents=True, exist_ok=True)
         tmp = items_dir / f".{item.id}.tmp-{os.getpid()}-{secrets.token_hex(4)}"
         tmp.mkdir()
-        with threadpool_limits(1):
+        # one BLAS and one spectrum thread whatever the executor: the same bits from --jobs 1,
+        # --jobs N and Dask (a batch's parallelism is its items)
+        with threadpool_limits(1), limited_threads(1):
             doc = analyze_files(
                 item.paths,
                 tmp,
@@ -327,6 +331,9 @@ def run_batch(
                 os.kill(os.getpid(), signal.SIGKILL)  # the test hook: die like a killed job
             if on_record is not None:
                 on_record(rec)
+    # a worker killed mid-item left its hidden temporary folder (the item ran again elsewhere):
+    # every task is over now, so whatever temporary folder remains is such a leftover
+    _clean_stale(items_dir)
     ordered = tuple(records[it.id] for it in items if it.id in records)
     write_text_atomic(summary_path, "".join(dumps(r, indent=None) + "\n" for r in ordered))
     wall = time.perf_counter() - t0

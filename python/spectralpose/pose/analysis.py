@@ -22,6 +22,7 @@ from .._files import savez_atomic
 from ..errors import MeshQualityWarning, SpectralPoseError, SpectralPoseWarning, check_choice
 from ..mesh.gate import Mesh
 from ..spectral.dna import shape_dna, shape_dna_distance
+from ..spectral.parallel import available_cores, set_thread_budget
 from ..spectral.spectrum import LaplaceOperator, Spectrum
 from .correspondence import (
     DEFAULT_SCHEDULES,
@@ -596,6 +597,12 @@ def _repair_through_poses(
     return out
 
 
+def _pool_worker_init(workers: int) -> None:
+    """A pool worker's spectra share the cores with the other workers: cores // workers
+    threads each (N workers on N cores keep one thread each)."""
+    set_thread_budget(max(1, available_cores() // max(1, workers)))
+
+
 class _Runner:
     """Runs tasks in one process pool for the whole analysis (``jobs`` > 1) or in this process.
 
@@ -607,7 +614,13 @@ class _Runner:
 
     def __init__(self, jobs: int, n_tasks: int) -> None:
         workers = min(jobs, n_tasks)
-        self.pool = ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
+        self.pool = (
+            ProcessPoolExecutor(
+                max_workers=workers, initializer=_pool_worker_init, initargs=(workers,)
+            )
+            if workers > 1
+            else None
+        )
 
     @property
     def parallel(self) -> bool:

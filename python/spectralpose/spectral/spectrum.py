@@ -36,6 +36,8 @@ from .._arrays import readonly
 from .._files import savez_atomic
 from ..errors import ConvergenceError, InvalidMeshError, SpectrumWarning
 from ..mesh.gate import Mesh
+from .memory import check_spectrum_memory
+from .parallel import RowSplit, spectrum_threads
 
 __all__ = ["Factorization", "LaplaceOperator", "Spectrum", "laplace_spectrum"]
 
@@ -258,20 +260,44 @@ class LaplaceOperator:
         block_size: int | None = None,
         max_restarts: int = 200,
         blas_threads: int | None = 1,
+        threads: int | None = None,
+        memory_limit: int | None = None,
     ) -> Spectrum:
         """The k smallest eigenpairs of ``L φ = λ M φ``; see :func:`laplace_spectrum`.
 
+        Before anything is allocated, the memory the solve needs is estimated
+        (:func:`~spectralpose.spectral.memory.spectrum_memory`) and compared with
+        ``memory_limit`` bytes (None: what the machine, the cgroup and ``ulimit -v`` leave this
+        process); too much raises :class:`~spectralpose.errors.InsufficientMemoryError`, which
+        says how much it needs and which k or mesh size would fit.
+
+        ``threads`` splits the Krylov basis' dense products by rows over that many threads
+        (None: :func:`~spectralpose.spectral.parallel.thread_budget`, i.e. the free cores,
+        one inside a worker pool; never more than one thread per
+        :data:`~spectralpose.spectral.parallel.MIN_ROWS_PER_THREAD` vertices). The sparse
+        solves stay on one thread: cholespy holds the GIL in ``solve`` (measured).
+
         ``blas_threads`` caps the BLAS threads during the solve (None: leave them alone). The
-        block operations here are narrow and memory-bound: on this 2-core machine two threads
-        were never faster than one, and under load up to 40× slower (k = 40, 2.4k vertices:
-        2.0 s against 0.05 s), so the default is 1.
+        block operations here are narrow and memory-bound: on this 2-core machine two BLAS
+        threads were never faster than one, and under load up to 40× slower (k = 40, 2.4k
+        vertices: 2.0 s against 0.05 s), so the default is 1 — the row split above is how a
+        spectrum uses several cores.
         """
+        n_threads = spectrum_threads(self.n_vertices, threads)
+        check_spectrum_memory(
+            self.n_vertices,
+            _check_k(k, self.n_vertices),
+            memory_limit=memory_limit,
+            method=method,
+            block_size=block_size,
+            factorized=self._factor is not None,
+        )
         if blas_threads is None:
-            return self._spectrum(k, method, tol, block_size, max_restarts)
+            return self._spectrum(k, method, tol, block_size, max_restarts, n_threads)
         from threadpoolctl import threadpool_limits
 
         with threadpool_limits(limits=int(blas_threads), user_api="blas"):
-            return self._spectrum(k, method, tol, block_size, max_restarts)
+            return self._spectrum(k, method, tol, block_size, max_restarts, n_threads)
 
     def _spectrum(
         self,
@@ -280,6 +306,19 @@ class LaplaceOperator:
         tol: float,
         block_size: int | None,
         max_restarts: int,
+        threads: int = 1,
+    ) -> Spectrum:
+        with RowSplit(self.n_vertices, threads) as rows:
+            return self._spectrum_rows(k, method, tol, block_size, max_restarts, rows)
+
+    def _spectrum_rows(
+        self,
+        k: int,
+        method: Method,
+        tol: float,
+        block_size: int | None,
+        max_restarts: int,
+        rows: RowSplit,
     ) -> Spectrum:
         n = self.n_vertices
         k = _check_k(k, n)
@@ -293,7 +332,7 @@ class LaplaceOperator:
         inv_sqrt_m = 1.0 / sqrt_m
 
         def apply_t(y: np.ndarray) -> np.ndarray:  # T = M^½ (L − σM)⁻¹ M^½
-            return sqrt_m[:, None] * fac.solve(sqrt_m[:, None] * y)
+            return sqrt_m[:, None] * fac.solve(sqrt_m[:, None] * y)  # n × b: cheap, serial
 
         b = block_size or _default_block(k)
         if method == "krylov-schur" and (n <= DENSE_MAX_VERTICES or not _fits_krylov(n, k, b)):
@@ -314,7 +353,14 @@ class LaplaceOperator:
                 return w - z @ (z.T @ w)
 
             theta, y, stats = _block_krylov_schur(
-                apply_deflated, n, k - nz, b=b, tol=tol, max_restarts=max_restarts, deflate=z
+                apply_deflated,
+                n,
+                k - nz,
+                b=b,
+                tol=tol,
+                max_restarts=max_restarts,
+                deflate=z,
+                rows=rows,
             )
             theta = np.concatenate([np.full(nz, 1.0 / -self.sigma), theta])
             y = np.hstack([z, y])
@@ -363,6 +409,7 @@ class LaplaceOperator:
             "tol": tol,
             "k": k,
             "n_vertices": n,
+            "threads": rows.threads,
             "timings": {**self.timings, "eigensolve": elapsed},
             **stats,
         }
@@ -420,35 +467,62 @@ def _default_block(k: int) -> int:
     return int(np.clip(k // 8, 4, 8))
 
 
-def _cholesky_qr(w: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-    """One Cholesky-QR step ``w = q r`` (BLAS-3); None when ``wᵀw`` is not positive definite."""
-    g = w.T @ w
+def _cholesky_factor(g: np.ndarray) -> np.ndarray | None:
+    """Upper Cholesky factor ``r`` of a Gram matrix ``g = rᵀr``; None when ``g`` is not
+    positive definite or too ill-conditioned for Cholesky-QR to keep orthogonality."""
     try:
         r = np.linalg.cholesky(g).T
     except np.linalg.LinAlgError:
         return None
     if np.min(np.abs(np.diag(r))) < 1e-7 * np.max(np.abs(np.diag(r))):
-        return None  # too ill-conditioned for Cholesky-QR to keep orthogonality
-    rinv = sla.solve_triangular(r, np.eye(r.shape[0]))
-    return w @ rinv, r
+        return None
+    return r
 
 
 def _orthonormalize(
-    w: np.ndarray, q: np.ndarray, rng: np.random.Generator
+    w: np.ndarray,
+    q: np.ndarray,
+    rng: np.random.Generator,
+    rows: RowSplit,
+    local: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Orthogonalize ``w`` against the orthonormal ``q`` (one block classical Gram–Schmidt pass
     after the caller's local three-term step), then orthonormalize it (Cholesky-QR2).
 
+    ``local = (qb, d)``: the last part of that local step, ``w -= qb @ d``, done here in the
+    same pass over the rows as the Gram–Schmidt coefficients. ``w`` is updated in place.
+    Every pass is one :meth:`RowSplit.reduce` (one hand-off to the threads per pass).
+
     Returns the coefficients ``c = qᵀ w``, the new orthonormal block and its triangular factor.
     Rank-deficient directions are replaced by random ones (orthogonalized too) with zero coupling.
     """
-    c = q.T @ w
-    w = w - q @ c
-    first = _cholesky_qr(w)
-    second = _cholesky_qr(first[0]) if first is not None else None
-    if first is not None and second is not None:
-        # re-orthogonalize the (already tiny) leak back into q once more, cheaply
-        return c, second[0], second[1] @ first[1]
+
+    def coefficients(s: slice) -> np.ndarray:
+        if local is not None:
+            w[s] -= local[0][s] @ local[1]
+        return q[s].T @ w[s]
+
+    c = rows.reduce(coefficients)
+
+    def gram(s: slice) -> np.ndarray:
+        w[s] -= q[s] @ c
+        return w[s].T @ w[s]
+
+    r1 = _cholesky_factor(rows.reduce(gram))
+    if r1 is not None:
+        rinv1 = sla.solve_triangular(r1, np.eye(r1.shape[0]))
+        w1 = np.empty_like(w)
+
+        def second(s: slice) -> np.ndarray:
+            np.matmul(w[s], rinv1, out=w1[s])
+            return w1[s].T @ w1[s]
+
+        r2 = _cholesky_factor(rows.reduce(second))
+        if r2 is not None:
+            rinv2 = sla.solve_triangular(r2, np.eye(r2.shape[0]))
+            qn = rows.mul(w1, rinv2)
+            # re-orthogonalize the (already tiny) leak back into q once more, cheaply
+            return c, qn, r2 @ r1
     # rank-deficient block: Householder QR with random replacement directions
     c2 = q.T @ w
     w -= q @ c2
@@ -478,6 +552,7 @@ def _block_krylov_schur(
     tol: float,
     max_restarts: int,
     deflate: np.ndarray,
+    rows: RowSplit | None = None,
 ) -> tuple[np.ndarray, np.ndarray, dict]:
     """Largest k eigenpairs of the symmetric positive operator ``apply_t`` on the orthogonal
     complement of the orthonormal columns of ``deflate``.
@@ -486,6 +561,8 @@ def _block_krylov_schur(
     vectors up to ``m_max``; then the Ritz vectors of the ``keep`` largest values (plus the
     residual block) are kept and the projected matrix becomes diagonal with one coupling row.
     """
+    if rows is None:
+        rows = RowSplit(n, 1)
     rng = np.random.default_rng(20130101)
     m_max, keep = _krylov_sizes(n, k, b)
     q = np.empty((n, m_max + b), order="F")  # column blocks contiguous
@@ -524,10 +601,16 @@ def _block_krylov_schur(
             # local step: the couplings to earlier blocks are known (symmetry of h)
             lo = local_start
             known = h[lo:m, blk]
-            w -= q[:, lo:m] @ known
-            diag = q[:, blk].T @ w
-            w -= q[:, blk] @ diag
-            c, qn, r = _orthonormalize(w, q[:, : m + b], rng)
+            q_local = q[:, lo:m] if m > lo else None
+            q_blk = q[:, blk]
+
+            def local_step(s: slice, w=w, q_local=q_local, known=known, q_blk=q_blk) -> np.ndarray:
+                if q_local is not None:
+                    w[s] -= q_local[s] @ known
+                return q_blk[s].T @ w[s]
+
+            diag = rows.reduce(local_step)
+            c, qn, r = _orthonormalize(w, q[:, : m + b], rng, rows, local=(q_blk, diag))
             c[lo:m] += known
             c[m : m + b] += diag
             local_start = m
@@ -557,7 +640,7 @@ def _block_krylov_schur(
         restarts += 1
         # thick restart: keep the `keep` largest Ritz vectors and the residual block
         sk = s[:, :keep]
-        q[:, :keep] = q[:, :m] @ sk
+        rows.mul(q[:, :m], sk, out=q[:, :keep])  # per row part; numpy buffers the overlap
         q[:, keep : keep + b] = q[:, m : m + b]
         cpl = coupling @ sk
         h[:] = 0.0
@@ -566,7 +649,7 @@ def _block_krylov_schur(
         h[:keep, keep : keep + b] = cpl.T
         m = keep  # the residual block q[:, keep:keep+b] is expanded next
         local_start = 0
-    y = q[:, :m] @ s[:, :k]
+    y = rows.mul(q[:, :m], s[:, :k])
     return theta[:k], y, {"solves": solves, "restarts": restarts, "basis": m_max, "block": b}
 
 
@@ -577,6 +660,8 @@ def laplace_spectrum(
     method: Method = "krylov-schur",
     backend: Backend = "auto",
     tol: float = DEFAULT_TOL,
+    threads: int | None = None,
+    memory_limit: int | None = None,
 ) -> Spectrum:
     """The k smallest eigenpairs of the cotangent Laplace–Beltrami operator (Eq. 5).
 
@@ -590,6 +675,12 @@ def laplace_spectrum(
     backend : {"auto", "cholespy", "superlu"}
     tol : float
         Relative residual for convergence (see :data:`DEFAULT_TOL`).
+    threads : int, optional
+        Threads for the dense products (None: the free cores, one inside a worker pool; see
+        :mod:`spectralpose.spectral.parallel`). The eigenpairs agree to rounding whatever the
+        count.
+    memory_limit : int, optional
+        Bytes the solve may take (None: what this process may still allocate).
 
     Returns
     -------
@@ -601,10 +692,14 @@ def laplace_spectrum(
         ``k`` out of range.
     ConvergenceError
         The iteration did not converge.
+    InsufficientMemoryError
+        Refused up front: the estimated memory exceeds ``memory_limit`` / what is available.
 
     Warns
     -----
     SpectrumWarning
         Several zero eigenvalues (a mesh with several components).
     """
-    return LaplaceOperator(mesh, backend=backend).spectrum(k, method=method, tol=tol)
+    return LaplaceOperator(mesh, backend=backend).spectrum(
+        k, method=method, tol=tol, threads=threads, memory_limit=memory_limit
+    )
