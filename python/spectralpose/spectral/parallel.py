@@ -170,16 +170,25 @@ class RowSplit:
         return total
 
     def mul(self, a: np.ndarray, c: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """``a @ c``, into ``out`` when given (``out`` may share rows with ``a``: NumPy
-        buffers an overlapping output, and each part writes only its own rows)."""
-        if out is None:
-            out = np.empty((a.shape[0], c.shape[1]), order="F")
+        """``a @ c`` with the bits of NumPy's own ``a @ c`` (copied into ``out`` when given;
+        ``out`` may share memory with ``a``).
+
+        The product is always computed into a C-ordered array, as ``a @ c`` returns, and only
+        then copied: a Fortran-ordered ``out`` makes NumPy hand BLAS the transposed problem
+        (``cᵀ aᵀ``), whose rounding differs (measured on a 1538-row, 330-column basis: 8e-14,
+        enough to turn a near-degenerate eigenspace of a symmetric mesh). Each part writes
+        its own rows of the C-ordered result, the same bits as the whole product.
+        """
         if self._pool is None:
-            np.matmul(a, c, out=out)
-            return out
+            res = a @ c
+        else:
+            res = np.empty((a.shape[0], c.shape[1]))
 
-        def part(s: slice) -> None:
-            np.matmul(a[s], c, out=out[s])
+            def part(s: slice) -> None:
+                np.matmul(a[s], c, out=res[s])
 
-        self._run(part)
+            self._run(part)
+        if out is None:
+            return res
+        out[...] = res
         return out

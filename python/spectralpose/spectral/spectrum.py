@@ -511,7 +511,7 @@ def _orthonormalize(
     r1 = _cholesky_factor(rows.reduce(gram))
     if r1 is not None:
         rinv1 = sla.solve_triangular(r1, np.eye(r1.shape[0]))
-        w1 = np.empty_like(w)
+        w1 = np.empty(w.shape)  # C order, as `w @ rinv1` gives (see RowSplit.mul)
 
         def second(s: slice) -> np.ndarray:
             np.matmul(w[s], rinv1, out=w1[s])
@@ -640,7 +640,7 @@ def _block_krylov_schur(
         restarts += 1
         # thick restart: keep the `keep` largest Ritz vectors and the residual block
         sk = s[:, :keep]
-        rows.mul(q[:, :m], sk, out=q[:, :keep])  # per row part; numpy buffers the overlap
+        rows.mul(q[:, :m], sk, out=q[:, :keep])  # via a C-ordered temporary
         q[:, keep : keep + b] = q[:, m : m + b]
         cpl = coupling @ sk
         h[:] = 0.0
