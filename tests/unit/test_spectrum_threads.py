@@ -161,3 +161,37 @@ def test_worker_pools_cap_each_worker(no_budget, monkeypatch):
 
     blas = [p for p in threadpool_info() if p["user_api"] == "blas"]
     assert blas and all(p["num_threads"] == 1 for p in blas), blas
+
+
+@pytest.mark.parametrize("threads", [1, 3])
+def test_row_split_products_have_numpys_bits(threads):
+    """``mul`` gives ``a @ c``'s exact bits, into a Fortran-ordered output too. A Fortran ``out``
+    handed to ``np.matmul`` makes BLAS compute the transposed product, whose rounding differs
+    on a basis this size (8e-14 measured: enough to turn the CraGL cube's near-degenerate
+    eigenspaces and move its pose-analysis figures); rows split over threads keep the bits."""
+    rng = np.random.default_rng(4)
+    a = np.asfortranarray(rng.standard_normal((1538, 330)))
+    c = rng.standard_normal((330, 180))
+    expect = a @ c
+    with RowSplit(1538, threads) as rows:
+        assert np.array_equal(rows.mul(a, c), expect)
+        out = np.empty((1538, 180), order="F")
+        assert rows.mul(a, c, out=out) is out
+        assert np.array_equal(out, expect)
+        # the thick restart: q[:, :keep] = q[:, :m] @ s, in place in a Fortran basis
+        q = a.copy(order="F")
+        rows.mul(q, c, out=q[:, :180])
+        assert np.array_equal(q[:, :180], expect)
+        assert np.array_equal(q[:, 180:], a[:, 180:])
+
+
+def test_the_pose_analysis_pins_one_thread(blob, small_parts, no_budget, monkeypatch):
+    """``analyze_poses``' spectra take one thread even where a spectrum alone would take more
+    (a free machine, a mesh big enough to split): its figures must not follow the load."""
+    from spectralpose.pose import analysis as an
+
+    monkeypatch.setattr(parallel, "available_cores", lambda: 4)
+    monkeypatch.setattr(parallel, "free_cores", lambda: 4.0)
+    assert spectrum_threads(blob.n_vertices) == 4
+    spec, _ = an._spectrum_and_curvature(blob, 20, 20, "heat")
+    assert spec.info["threads"] == an.SPECTRUM_THREADS == 1

@@ -120,6 +120,14 @@ RETRY_PAIR_RTOL = 0.05
 #: as at 1e-9, with 432 instead of 464 solves (0.41 s instead of 0.49 s).
 SPECTRUM_TOL = 1e-8
 
+#: Threads of each pose's eigensolve: one, whatever the machine, its load or ``jobs``. The
+#: analysis parallelizes over poses (``jobs``); a spectrum's thread count changes its rounding
+#: (the row-split reductions add partial sums), and on a mesh with near-degenerate eigenpairs
+#: (symmetric rest shapes such as the CraGL cube and cylinder) rounding decides the rotation
+#: inside the eigenspace, hence the sign search and the figures. One thread gives the same
+#: bits on every run (the default count follows the free cores, i.e. the load).
+SPECTRUM_THREADS = 1
+
 
 class MapQualityWarning(SpectralPoseWarning):
     """A pose's correspondence to the reference looks unreliable (its map confidence)."""
@@ -398,7 +406,7 @@ def _spectrum_and_curvature(
 ) -> tuple[Spectrum, np.ndarray]:
     with threadpool_limits(1):
         op = LaplaceOperator(mesh)
-        spec = op.spectrum(k, tol=SPECTRUM_TOL)
+        spec = op.spectrum(k, tol=SPECTRUM_TOL, threads=SPECTRUM_THREADS)
         if k_smooth:
             h = smoothed_mean_curvature(mesh, spec, k_smooth, smoothing=smoothing, operator=op)
         else:
@@ -599,7 +607,8 @@ def _repair_through_poses(
 
 def _pool_worker_init(workers: int) -> None:
     """A pool worker's spectra share the cores with the other workers: cores // workers
-    threads each (N workers on N cores keep one thread each)."""
+    threads each (N workers on N cores keep one thread each). The poses' own spectra are
+    pinned to :data:`SPECTRUM_THREADS`; this caps any other a task computes."""
     set_thread_budget(max(1, available_cores() // max(1, workers)))
 
 

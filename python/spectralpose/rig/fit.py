@@ -520,7 +520,7 @@ def _match_mesh(rig: Rig, mesh: Mesh) -> np.ndarray:
         raise RigError(f"target: {pose.n_vertices} vertices are too few for {k} eigenpairs")
     with threadpool_limits(1):
         ref_spec = _reference_spectrum(rig, k)
-        spec = LaplaceOperator(pose).spectrum(k, tol=an.SPECTRUM_TOL)
+        spec = LaplaceOperator(pose).spectrum(k, tol=an.SPECTRUM_TOL, threads=an.SPECTRUM_THREADS)
     dna_ref = shape_dna(ref_spec, 10, normalization="area")
     norm = shape_dna_distance(dna_ref, np.zeros_like(dna_ref))
     dist = shape_dna_distance(dna_ref, shape_dna(spec, 10, normalization="area")) / norm
@@ -587,7 +587,9 @@ def _reference_spectrum(rig: Rig, k: int) -> Any:
     if "spectrum" not in cache:
         from ..pose import analysis as an
 
-        cache["spectrum"] = LaplaceOperator(rig.analysis.reference).spectrum(k, tol=an.SPECTRUM_TOL)
+        cache["spectrum"] = LaplaceOperator(rig.analysis.reference).spectrum(
+            k, tol=an.SPECTRUM_TOL, threads=an.SPECTRUM_THREADS
+        )
     return cache["spectrum"]
 
 
