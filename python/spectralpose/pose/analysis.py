@@ -22,6 +22,7 @@ from .._files import savez_atomic
 from ..errors import MeshQualityWarning, SpectralPoseError, SpectralPoseWarning, check_choice
 from ..mesh.gate import Mesh
 from ..spectral.dna import shape_dna, shape_dna_distance
+from ..spectral.parallel import available_cores, set_thread_budget
 from ..spectral.spectrum import LaplaceOperator, Spectrum
 from .correspondence import (
     DEFAULT_SCHEDULES,
@@ -118,6 +119,14 @@ RETRY_PAIR_RTOL = 0.05
 #: (relative to the largest) and every eigenvector to 1 − 2.6e-15 in the mass inner product,
 #: as at 1e-9, with 432 instead of 464 solves (0.41 s instead of 0.49 s).
 SPECTRUM_TOL = 1e-8
+
+#: Threads of each pose's eigensolve: one, whatever the machine, its load or ``jobs``. The
+#: analysis parallelizes over poses (``jobs``); a spectrum's thread count changes its rounding
+#: (the row-split reductions add partial sums), and on a mesh with near-degenerate eigenpairs
+#: (symmetric rest shapes such as the CraGL cube and cylinder) rounding decides the rotation
+#: inside the eigenspace, hence the sign search and the figures. One thread gives the same
+#: bits on every run (the default count follows the free cores, i.e. the load).
+SPECTRUM_THREADS = 1
 
 
 class MapQualityWarning(SpectralPoseWarning):
@@ -397,7 +406,7 @@ def _spectrum_and_curvature(
 ) -> tuple[Spectrum, np.ndarray]:
     with threadpool_limits(1):
         op = LaplaceOperator(mesh)
-        spec = op.spectrum(k, tol=SPECTRUM_TOL)
+        spec = op.spectrum(k, tol=SPECTRUM_TOL, threads=SPECTRUM_THREADS)
         if k_smooth:
             h = smoothed_mean_curvature(mesh, spec, k_smooth, smoothing=smoothing, operator=op)
         else:
@@ -596,6 +605,13 @@ def _repair_through_poses(
     return out
 
 
+def _pool_worker_init(workers: int) -> None:
+    """A pool worker's spectra share the cores with the other workers: cores // workers
+    threads each (N workers on N cores keep one thread each). The poses' own spectra are
+    pinned to :data:`SPECTRUM_THREADS`; this caps any other a task computes."""
+    set_thread_budget(max(1, available_cores() // max(1, workers)))
+
+
 class _Runner:
     """Runs tasks in one process pool for the whole analysis (``jobs`` > 1) or in this process.
 
@@ -607,7 +623,13 @@ class _Runner:
 
     def __init__(self, jobs: int, n_tasks: int) -> None:
         workers = min(jobs, n_tasks)
-        self.pool = ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
+        self.pool = (
+            ProcessPoolExecutor(
+                max_workers=workers, initializer=_pool_worker_init, initargs=(workers,)
+            )
+            if workers > 1
+            else None
+        )
 
     @property
     def parallel(self) -> bool:
