@@ -224,12 +224,13 @@ CRAGL_FLOORS = {"cylinder": (0.80, 0.80), "cube": (0.74, 0.58), "cheburashka": (
 CUBE_JOINTS_FLOOR = 0.8
 
 
-@pytest.mark.parametrize("name", sorted(CRAGL_FLOORS))
-def test_cragl_articulated_auc(name):
+@cache
+def cragl(name: str) -> tuple[PoseAnalysis, list[str], Path]:
+    """The default analysis of a CraGL rig's rest mesh and poses, the poses its
+    MapQualityWarnings name, and the rig's folder."""
     root = require_data(f"cragl_skinning/{name}")
     folder = root / "cragl_skinning" / name
     meshes = [load(folder / f"{name}.obj")] + [load(p) for p in sorted(folder.glob("poses/*.obj"))]
-    label = read_dmat(folder / f"{name}.DMAT").max(axis=1) < 0.9
     from spectralpose.pose.analysis import MapQualityWarning
 
     # the skinned poses stretch (the cylinder's by up to 19%): a pose may be flagged; the flags
@@ -238,7 +239,14 @@ def test_cragl_articulated_auc(name):
         warnings.simplefilter("always", MapQualityWarning)
         a = analyze_poses(meshes, jobs=2)
     flags = [str(w.message).split(":")[0] for w in caught if w.category is MapQualityWarning]
-    fig = correspondence_figures(a, [m.vertices for m in meshes])
+    return a, flags, folder
+
+
+@pytest.mark.parametrize("name", sorted(CRAGL_FLOORS))
+def test_cragl_articulated_auc(name):
+    a, flags, folder = cragl(name)
+    label = read_dmat(folder / f"{name}.DMAT").max(axis=1) < 0.9
+    fig = correspondence_figures(a, [m.vertices for m in a.meshes])
     a_range, a_resid = auc(a.curvature_range, label), auc(a.rigidity_residual, label)
     print(
         f"\n{name}: AUC curvature_range {a_range:.3f} rigidity_residual {a_resid:.3f} "
@@ -249,6 +257,52 @@ def test_cragl_articulated_auc(name):
     floor_range, floor_resid = CRAGL_FLOORS[name]
     assert a_range >= floor_range
     assert a_resid >= floor_resid
+
+
+def rank_fusion(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Mean of two signals' normalized ranks: a fusion with no parameter to fit (the signals'
+    scales differ by orders of magnitude between models)."""
+    return (rankdata(a) + rankdata(b)) / (2.0 * len(a))
+
+
+#: AUC floors (curvature_range, rigidity_residual, rank fusion) against issue 11's label
+#: "articulated in these poses" (largest weight < 0.9 and two bones of weight >= 0.1 turning
+#: apart by >= 10 degrees in some pose, tests/realdata/_cragl_labels.py), from the default
+#: analysis. Measured (benchmarks/RESULTS.md, "Rigidity map against the turning-bones label"):
+#: cylinder 0.871 / 0.892 / 0.889, cube 0.829 / 0.603 / 0.767, cheburashka 0.654 / 0.458 /
+#: 0.587. Floors: those less 0.05 (the cube's figures move by up to 0.1 with the vertex order,
+#: see test_cube_auc_over_vertex_orders: its range floor sits 0.07 under). Issue target 0.85:
+#: met by both signals on the cylinder only; the cheburashka residual is below chance.
+CRAGL_TURNING_FLOORS = {
+    "cylinder": (0.82, 0.84, 0.84),
+    "cube": (0.76, 0.55, 0.71),
+    "cheburashka": (0.60, 0.40, 0.53),
+}
+
+
+@pytest.mark.parametrize("name", sorted(CRAGL_TURNING_FLOORS))
+def test_cragl_auc_against_turning_bones_label(name):
+    """Reuses the cached analysis of test_cragl_articulated_auc."""
+    from ._cragl_labels import articulated_label, cragl_transforms
+
+    a, _, folder = cragl(name)
+    weights = read_dmat(folder / f"{name}.DMAT")
+    label = articulated_label(weights, cragl_transforms(folder, name))
+    old = weights.max(axis=1) < 0.9
+    # the new label only removes blend vertices whose bones never turn apart
+    assert not (label & ~old).any()
+    assert 0.2 < label.mean() < old.mean() + 1e-12
+    figs = [
+        auc(a.curvature_range, label),
+        auc(a.rigidity_residual, label),
+        auc(rank_fusion(a.curvature_range, a.rigidity_residual), label),
+    ]
+    print(
+        f"\n{name} turning-bones label ({label.mean():.3f} of vertices, old {old.mean():.3f}): "
+        f"AUC range / residual / fusion {np.round(figs, 3)}"
+    )
+    for got, floor in zip(figs, CRAGL_TURNING_FLOORS[name], strict=True):
+        assert got >= floor
 
 
 def test_cube_auc_over_vertex_orders():
