@@ -7,7 +7,8 @@
 Families with known correspondence: Sumner cat and horse, TOSCA cat, horse, centaur and
 victoria (vertex ids shared within a family), and the procedural quadruped and humanoid of
 ``spectralpose.samples`` (each pose meshed on its own grid, vertex order shuffled; the truth is
-each reference vertex carried by its bone's transform). A reference vertex counts as matched
+each reference vertex carried by its bone's transform), and the stand-ins :data:`STAND_INS`
+(not in the default list; pass them with ``--families``). A reference vertex counts as matched
 when the matched vertex lies within 0.05·√area of the true point or of its left/right mirror
 (the mirror from the family's most symmetric pose, reflected in its best principal plane; the
 procedural figures are symmetric in y by construction). The mean error is the Euclidean
@@ -52,6 +53,10 @@ FAMILIES = (
     "procedural-humanoid",
 )
 
+#: Stand-ins for pose sets nobody tuned on (``_figure_sets.py``): random poses (no pose, the
+#: reference included, mirror-symmetric in space) and a coarser quadruped (3.2k vertices).
+STAND_INS = ("random-quadruped", "random-humanoid", "coarse-quadruped")
+
 
 def _load(path: Path) -> Mesh:
     with warnings.catch_warnings():
@@ -74,6 +79,14 @@ def _principal_mirror(mesh: Mesh) -> tuple[float, np.ndarray]:
 def family(name: str) -> tuple[list[Mesh], list[np.ndarray], np.ndarray]:
     """Meshes (reference first), the true position of every reference vertex in each pose, and
     the reference's true mirror map."""
+    if name in STAND_INS:
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        from _figure_sets import figure_set
+
+        kind = name.split("-")[1]
+        if name.startswith("random-"):
+            return figure_set(kind, poses="random", n=6, seed=7)
+        return figure_set(kind, poses="standard", n=5, resolution=30, seed=3)
     if name.startswith("procedural-"):
         from spectralpose.samples import figure_poses
 

@@ -27,7 +27,7 @@ from __future__ import annotations
 import itertools
 import json
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import ClassVar, Literal
 
@@ -785,14 +785,21 @@ def _quadruped() -> tuple[_Bone, ...]:
 
 
 def _humanoid() -> tuple[_Bone, ...]:
-    """About 1.99 tall (z), arms in an A-pose 35 degrees from the body, facing +x."""
+    """About 1.99 tall (z), arms in an A-pose 35 degrees from the body, facing +x.
+
+    Feet and a nose point forward (+x), as on a real human: without them every limb lies in
+    the x = 0 plane and the figure is front/back symmetric too, so that a correspondence could
+    come out turned about the vertical axis as well as mirrored left/right (measured: 0.30 of
+    the vertices matched within 0.05·√area). With them its only symmetry is left/right.
+    """
     bones = [
         _Bone("spine", None, (0.0, 0.0, 0.95), (0.0, 0.0, 1.4), 0.17,
               (((0.0, 0.0, 0.95), (0.0, 0.0, 1.38), 0.17, 0.18),)),
         _Bone("neck", "spine", (0.0, 0.0, 1.5), (0.0, 0.0, 1.68), 0.065,
               (((0.0, 0.0, 1.5), (0.0, 0.0, 1.68), 0.065, 0.065),)),
         _Bone("head", "neck", (0.0, 0.0, 1.68), (0.03, 0.0, 1.9), 0.065,
-              (((0.0, 0.0, 1.78), (0.03, 0.0, 1.86), 0.11, 0.12),)),
+              (((0.0, 0.0, 1.78), (0.03, 0.0, 1.86), 0.11, 0.12),
+               ((0.06, 0.0, 1.8), (0.15, 0.0, 1.78), 0.06, 0.05))),
     ]  # fmt: skip
     s, c = float(np.sin(np.radians(35.0))), float(np.cos(np.radians(35.0)))
     for side, sign in (("l", 1.0), ("r", -1.0)):
@@ -804,7 +811,11 @@ def _humanoid() -> tuple[_Bone, ...]:
         bones += _limb(side, ("shoulder", "elbow"), "spine", arm, (0.075, 0.065, 0.055))
     for side, sign in (("l", 1.0), ("r", -1.0)):
         leg = ((0.0, sign * 0.12, 0.92), (0.0, sign * 0.13, 0.5), (0.0, sign * 0.14, 0.08))
-        bones += _limb(side, ("hip", "knee"), "spine", leg, (0.095, 0.08, 0.065))
+        hip, shin = _limb(side, ("hip", "knee"), "spine", leg, (0.095, 0.08, 0.065))
+        toe = (0.25, sign * 0.14, 0.06)
+        foot = ((-0.02, sign * 0.14, 0.07), toe, 0.065, 0.06)
+        # the limb now ends at the toe: the shin's far end (bone_tails) is the foot's tip
+        bones += (hip, replace(shin, tail=toe, pieces=(*shin.pieces, foot)))
     return tuple(bones)
 
 

@@ -53,3 +53,128 @@ def test_two_schedules_return_the_winners_own_map():
     np.testing.assert_array_equal(both.match, alone.match)
     np.testing.assert_array_equal(both.functional_map, alone.functional_map)
     assert both.distortion == alone.distortion
+
+
+@pytest.fixture(scope="module")
+def quadruped_pair():
+    """Two quadruped poses, their spectra and the true map (each reference vertex carried by
+    its bone, then the nearest pose vertex)."""
+    from spectralpose import laplace_spectrum
+    from spectralpose.samples import figure_poses
+
+    figs = figure_poses(2, kind="quadruped", seed=0, resolution=32)
+    meshes = [f.mesh for f in figs]
+    x = meshes[0].vertices
+    t = figs[1].bone_transforms[figs[0].bone_of_vertex]
+    moved = np.einsum("nij,nj->ni", t[:, :3, :3], x) + t[:, :3, 3]
+    truth = nearest_neighbors(moved, meshes[1].vertices)[0]
+    return meshes, [laplace_spectrum(m, 61) for m in meshes], truth
+
+
+def _within(meshes, match, truth) -> float:
+    err = np.linalg.norm(meshes[1].vertices[match] - meshes[1].vertices[truth], axis=1)
+    return float(np.mean(err < 0.05 * np.sqrt(meshes[1].area)))
+
+
+#: Measured: a leg's worth (15% of the area) of the true map scrambled leaves 0.85 of the
+#: vertices matched; refined from there, 0.99 (floor 0.95).
+REFINED_FLOOR = 0.95
+
+
+def test_refinement_from_a_broken_map_repairs_it(quadruped_pair):
+    """ZoomOut started from a map that is right in the large but scrambled on a limb."""
+    from spectralpose.pose.correspondence import refine_correspondence
+
+    meshes, spectra, truth = quadruped_pair
+    rng = np.random.default_rng(0)
+    ball = np.argsort(
+        np.linalg.norm(meshes[0].vertices - meshes[0].vertices[rng.integers(1000)], axis=1)
+    )
+    ball = ball[: int(0.15 * meshes[0].n_vertices)]
+    broken = truth.copy()
+    broken[ball] = truth[rng.permutation(ball)]
+    assert _within(meshes, broken, truth) < 0.9
+    c = refine_correspondence(*spectra, broken, reference_mesh=meshes[0], pose_mesh=meshes[1])
+    assert c.match.shape == truth.shape and c.match.dtype == np.int64
+    assert _within(meshes, c.match, truth) >= REFINED_FLOOR
+
+
+def test_refinement_checks_the_start_map(quadruped_pair):
+    from spectralpose.pose.correspondence import refine_correspondence
+
+    meshes, spectra, truth = quadruped_pair
+    for bad in (truth[:-1], np.full_like(truth, meshes[1].n_vertices)):
+        with pytest.raises(ValueError, match=r"match: expected .* pose vertex indices"):
+            refine_correspondence(*spectra, bad, reference_mesh=meshes[0], pose_mesh=meshes[1])
+    for k in (1, 61):
+        with pytest.raises(ValueError, match=r"k_start: the start's functional map needs 2 to"):
+            refine_correspondence(
+                *spectra, truth, reference_mesh=meshes[0], pose_mesh=meshes[1], k_start=k
+            )
+
+
+def test_near_symmetries_of_the_humanoid_are_distinct_self_maps():
+    """The humanoid, front and back told apart only by its feet and nose, has near-isometric
+    self-maps besides its left/right mirror (measured: 3, at confidence 0.85-1.0): each a
+    different map, none the identity, the left/right mirror (orientation-reversing) first."""
+    from spectralpose import laplace_spectrum
+    from spectralpose.pose.correspondence import (
+        NEAR_SYMMETRY_CONFIDENCE,
+        geodesic_landmarks,
+        map_confidence,
+        map_orientation,
+        maps_agree,
+        near_symmetries,
+    )
+    from spectralpose.samples import figure_poses
+
+    human = figure_poses(1, kind="humanoid", seed=0)[0].mesh
+    lm = geodesic_landmarks(human)
+    syms = near_symmetries(laplace_spectrum(human, 61), human, lm)
+    assert len(syms) >= 2
+    assert all(s.shape == (human.n_vertices,) and s.dtype == np.int64 for s in syms)
+    assert map_orientation(human, human, syms[0]) < 0
+    assert not any(maps_agree(human, s, np.arange(human.n_vertices)) for s in syms)
+    assert not any(maps_agree(human, a, b) for i, a in enumerate(syms) for b in syms[i + 1 :])
+    assert min(map_confidence(human, human, s, lm) for s in syms) >= NEAR_SYMMETRY_CONFIDENCE
+
+
+def test_disagreement_counts_a_mirror_image_as_agreeing(quadruped_pair):
+    """The ambiguity test compares maps as the accuracy figures do: a map and its mirror image
+    agree; a map and one with a limb scrambled disagree on about that limb."""
+    from spectralpose.pose.analysis import _disagreement
+
+    meshes, _, truth = quadruped_pair
+    x = meshes[0].vertices
+    lr = nearest_neighbors(x * [1.0, -1.0, 1.0], x)[0]
+    assert _disagreement(meshes[1], truth, truth[lr], lr) < 0.05
+    assert _disagreement(meshes[1], truth, truth[lr], None) > 0.5
+    leg = np.flatnonzero((x[:, 2] < 0.5) & (x[:, 0] > 0) & (x[:, 1] > 0))  # the front left leg
+    scrambled = truth.copy()
+    scrambled[leg] = truth[np.random.default_rng(0).permutation(leg)]
+    d = _disagreement(meshes[1], truth, scrambled, lr)
+    assert 0.5 * leg.size / x.shape[0] < d <= leg.size / x.shape[0]
+
+
+def test_several_starts_keep_the_most_confident_map(quadruped_pair):
+    """With starts, each of the best sign patterns is refined and the most confident map (ties
+    within START_TIE broken by distortion) is returned: never less confident than one start."""
+    from spectralpose.pose.correspondence import (
+        START_TIE,
+        geodesic_landmarks,
+        map_confidence,
+        spectral_correspondence,
+    )
+
+    meshes, spectra, truth = quadruped_pair
+    lm = geodesic_landmarks(meshes[0])
+    kw = {"reference_mesh": meshes[0], "pose_mesh": meshes[1]}
+    one = spectral_correspondence(*spectra, **kw)
+    three = spectral_correspondence(*spectra, starts=3, landmarks=lm, **kw)
+    assert three.confidence == pytest.approx(map_confidence(meshes[0], meshes[1], three.match, lm))
+    assert three.confidence >= map_confidence(meshes[0], meshes[1], one.match, lm) - START_TIE
+    x = meshes[0].vertices
+    lr = nearest_neighbors(x * [1.0, -1.0, 1.0], x)[0]  # the map may come out mirrored
+    assert max(_within(meshes, three.match, truth), _within(meshes, three.match, truth[lr])) >= (
+        REFINED_FLOOR
+    )

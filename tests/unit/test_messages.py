@@ -234,7 +234,7 @@ def test_shrec07_items_decide_up_per_file(tmp_path, monkeypatch) -> None:
     from spectralpose.viz import report
 
     quadruped = figure_poses(1, kind="quadruped", seed=0, resolution=22)[0].mesh
-    biped = figure_poses(1, kind="humanoid", seed=1, resolution=22)[0].mesh
+    biped = figure_poses(1, kind="humanoid", seed=0, resolution=22)[0].mesh  # seed 1 loses a hand
     lying = Mesh.from_arrays(biped.vertices @ np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]]).T,
                              biped.faces)  # fmt: skip
     assert detect_up(lying).up == "+y" and detect_up(quadruped).up == "+z"

@@ -326,7 +326,8 @@ def test_figure_resolution_scales_the_vertex_count() -> None:
     coarse = articulated_figure(kind="humanoid", resolution=30)
     fine = articulated_figure(kind="humanoid", resolution=60)
     assert 3.5 < fine.mesh.n_vertices / coarse.mesh.n_vertices < 4.5  # ~ resolution²
-    np.testing.assert_allclose(fine.mesh.area, coarse.mesh.area, rtol=0.01)
+    # 0.7% before the feet and nose (radius 0.05-0.065, under a cell at 30): 1.0% with them
+    np.testing.assert_allclose(fine.mesh.area, coarse.mesh.area, rtol=0.015)
 
 
 def test_figure_save_load_round_trip(tmp_path) -> None:
@@ -377,3 +378,16 @@ def test_edge_flips_refuse_an_open_mesh() -> None:
     sheet = plane(4)
     with pytest.raises(RuntimeError, match="faces: internal error, the implicit mesh is not"):
         _delaunay_flips(sheet.vertices, sheet.faces)
+
+
+def test_humanoid_has_only_a_left_right_mirror() -> None:
+    """Feet and nose point forward: reflected front to back, the rest pose no longer fits
+    itself (without them it did, to the grid's accuracy), while left/right still does."""
+    from scipy.spatial import cKDTree
+
+    x = articulated_figure(kind="humanoid").mesh.vertices
+    tree = cKDTree(x)
+    left_right = tree.query(x * [1.0, -1.0, 1.0])[0]
+    front_back = tree.query(x * [-1.0, 1.0, 1.0])[0]
+    assert np.median(left_right) < 0.02
+    assert np.quantile(front_back, 0.98) > 0.1  # the feet and the nose (~5% of the area)

@@ -31,8 +31,10 @@ from .correspondence import (
     geodesic_landmarks,
     map_confidence,
     map_orientation,
+    refine_correspondence,
     spectral_correspondence,
 )
+from .correspondence import _near_symmetries as _near_symmetry_maps
 from .curvature import mean_curvature, smoothed_mean_curvature
 from .rigidity import otsu_threshold, rigid_fit_residuals, segment_parts
 
@@ -54,18 +56,15 @@ SMOOTHINGS: tuple[Smoothing, ...] = ("heat", "scalar")
 ON_BAD_MAP: tuple[OnBadMap, ...] = ("warn", "drop", "raise")
 
 #: A pose whose :func:`~spectralpose.correspondence.map_confidence` stays below this after the
-#: repairs is flagged (``on_bad_map``). Measured over 140 maps of 7 families (Sumner cat and
-#: horse, TOSCA cat, horse, centaur, victoria, the procedural quadruped; the pipeline's maps,
-#: their mirror images, and synthetic broken maps: a weakened pipeline, a rotated
-#: near-degenerate eigenfunction pair, a limb's matches permuted): of the maps with fewer than
-#: 80% of their vertices within 0.05·√area 83% are flagged; of the others 9% (none of the
-#: pipeline's own maps and their mirror images; the false flags are synthetic maps matched on
-#: 80–90%). At 0.85 the recall would be 0.91 but 16% of the good maps flagged, and a good
-#: Sumner cat pose (0.94 matched) would sit at the flag (0.854). The constants of
-#: :func:`~spectralpose.correspondence.map_confidence` and this flag were chosen on that set
-#: among 60 combinations, so expect a little less on new data: judged leave-one-family-out
-#: over 11 families (merge 04cf442, reverted), the flag caught 0.79 of the bad maps and flagged
-#: 0.14 of the good ones.
+#: repairs is flagged (``on_bad_map``). Judged leave-one-family-out by
+#: ``benchmarks/calibrate_confidence.py`` (11 families: Sumner cat and horse, TOSCA cat, horse,
+#: centaur, victoria, the procedural quadruped and humanoid, and stand-ins: random-pose
+#: quadruped and humanoid, a coarse quadruped; the pipeline's maps, the same with a limb's
+#: worth of matches scrambled, a weakened pipeline): the threshold fitted on ten families
+#: (the highest flagging at most 10% of their good maps) came out 0.756–0.806 and, applied to
+#: the eleventh, caught 0.73 of the maps below 0.8 matched and flagged 0.12 of the others
+#: (before the near-symmetry check; see benchmarks/RESULTS.md for the current figures). The
+#: issue's targets (0.9, 0.1) are not met; 0.8 (the "bad map" line itself) stays.
 MAP_CONFIDENCE_FLAG = 0.8
 
 #: Maps below this confidence (doubtful, not only flagged ones: TOSCA cat pose 2, 0.60 matched,
@@ -596,6 +595,114 @@ def _repair_through_poses(
     return out
 
 
+def _near_symmetries(
+    spectrum: Spectrum, mesh: Mesh, landmarks: GeodesicLandmarks
+) -> tuple[np.ndarray | None, list[np.ndarray]]:
+    with threadpool_limits(1):
+        return _near_symmetry_maps(spectrum, mesh, landmarks)
+
+
+#: Two maps of a pose whose confidences lie closer than this cannot be ranked by the
+#: confidence: its mean absolute difference from the true fraction matched, over the 171
+#: pipeline, permuted and weakened maps of 11 families of ``benchmarks/calibrate_confidence.py``
+#: (before this stage existed), measured 0.099.
+AMBIGUITY_MARGIN = 0.1
+
+
+def _disagreement(pose_mesh: Mesh, a: np.ndarray, b: np.ndarray, lr: np.ndarray | None) -> float:
+    """Fraction of reference vertices that two maps into ``pose_mesh`` send farther than
+    0.05·√area apart, and (with the reference's left/right symmetry ``lr``) also farther than
+    that from ``b``'s image of their mirror: as the accuracy figures count a match."""
+    y, r = pose_mesh.vertices, 0.05 * np.sqrt(pose_mesh.area)
+    d = np.linalg.norm(y[a] - y[b], axis=1)
+    if lr is not None:
+        d = np.minimum(d, np.linalg.norm(y[a] - y[b[lr]], axis=1))
+    return float(np.mean(d >= r))
+
+
+def _refined_from(
+    reference: Spectrum,
+    pose: Spectrum,
+    ref_mesh: Mesh,
+    pose_mesh: Mesh,
+    start: np.ndarray,
+    schedules: tuple,
+    landmarks: GeodesicLandmarks,
+) -> Correspondence:
+    with threadpool_limits(1):
+        c = refine_correspondence(
+            reference, pose, start, reference_mesh=ref_mesh, pose_mesh=pose_mesh,
+            schedules=schedules,
+        )  # fmt: skip
+        return replace(c, confidence=map_confidence(ref_mesh, pose_mesh, c.match, landmarks))
+
+
+def _refine_through_symmetries(
+    matched: dict[int, Correspondence],
+    found: tuple[np.ndarray | None, list[np.ndarray]],
+    spectra: list[Spectrum],
+    poses: list[Mesh],
+    reference: int,
+    schedules: tuple,
+    landmarks: GeodesicLandmarks,
+    runner: _Runner,
+) -> tuple[dict[int, Correspondence], dict[int, float]]:
+    """Each map composed with each of the reference's near-symmetries (found only when it has
+    more than its left/right one, :func:`~spectralpose.correspondence.near_symmetries`) and
+    refined again from there (:func:`~spectralpose.correspondence.refine_correspondence`); the
+    refined map replaces the map when its confidence is higher by more than
+    :data:`ROUTE_MARGIN`.
+
+    A figure nearly the same front and back (measured: the procedural humanoid, feet and nose
+    forward) is often matched front to back: right everywhere but on the feet and the face,
+    so its confidence stays high (0.90–0.95) while only ~0.27 of its vertices lie within
+    0.05·√area (a thin limb's front lands on its back). Refined from the composed map, the
+    right map sometimes wins (an earlier humanoid shape's wave: 0.258 → 0.979 matched), but on
+    the final shape's wave and star the right maps (0.85 matched) scored 0.84–0.87, below the
+    flipped ones: then only the cap below helps.
+    No near-symmetry, or a rotationally symmetric reference (:func:`_has_degenerate_pair`:
+    a tube, where every turn is as right and the wide retry already picks by distortion):
+    nothing is run.
+
+    When a refined map that disagrees with the chosen one on a fraction ``D`` of the vertices
+    (:func:`_disagreement`) scores within :data:`AMBIGUITY_MARGIN` of it, the confidence
+    cannot say which is right, and one of them is wrong on at least ``D/2``: the chosen map's
+    confidence is lowered to ``1 − D/2`` (measured on the humanoid: its front-to-back maps,
+    0.26–0.27 matched at 0.90–0.94, against refined rivals matched on 0.85 at 0.84–0.87).
+    """
+    lr, symmetries = found
+    caps: dict[int, float] = {}
+    if not symmetries:
+        return matched, caps
+    tasks, owner = [], []
+    for p, c in matched.items():
+        for sym in symmetries:
+            tasks.append(
+                (spectra[reference], spectra[p], poses[reference], poses[p], c.match[sym])
+                + (schedules, landmarks)
+            )
+            owner.append(p)
+    log.info("refining %d maps through %d near-symmetries", len(matched), len(symmetries))
+    out = dict(matched)
+    rivals: dict[int, list[Correspondence]] = {p: [c] for p, c in matched.items()}
+    for p, c in zip(owner, runner.map(_refined_from, tasks), strict=True):
+        rivals[p].append(c)
+        if c.confidence > out[p].confidence + ROUTE_MARGIN:
+            out[p] = c
+    for p, chosen in out.items():
+        near = [
+            _disagreement(poses[p], chosen.match, c.match, lr)
+            for c in rivals[p]
+            if c.confidence >= chosen.confidence - AMBIGUITY_MARGIN
+        ]
+        cap = 1.0 - max(near, default=0.0) / 2
+        if cap < chosen.confidence:
+            log.info("pose %d: a rival map as confident disagrees on %.2f", p, 2 * (1 - cap))
+            out[p] = replace(chosen, confidence=cap)
+            caps[p] = cap
+    return out, caps
+
+
 class _Runner:
     """Runs tasks in one process pool for the whole analysis (``jobs`` > 1) or in this process.
 
@@ -771,12 +878,25 @@ def analyze_poses(
         results: list = [None] * n_poses
         heads: list = [None] * n_poses  # the eigenpairs a match reads
         match_futures: dict[int, Future] = {}
+        symmetry_future: list[Future] = []
         with threadpool_limits(1):  # while the workers solve the first spectra
             landmarks = geodesic_landmarks(poses[reference])
 
         def submit_ready_matches() -> None:
             if heads[reference] is None:
                 return
+            if not symmetry_future:
+                if _has_degenerate_pair(heads[reference], RETRY_D_INIT):
+                    # a continuous symmetry (a tube): every turn is as right, none to search
+                    done: Future = Future()
+                    done.set_result((None, []))
+                    symmetry_future.append(done)
+                else:
+                    symmetry_future.append(
+                        runner.submit(
+                            _near_symmetries, heads[reference], poses[reference], landmarks
+                        )
+                    )
             for p in others:
                 if heads[p] is not None and p not in match_futures:
                     match_futures[p] = runner.submit(
@@ -826,6 +946,16 @@ def analyze_poses(
             landmarks,
             runner,
         )
+        repaired, caps = _refine_through_symmetries(
+            repaired,
+            symmetry_future[0].result(),
+            heads,
+            poses,
+            reference,
+            schedules,
+            landmarks,
+            runner,
+        )
         matched = [repaired[p] for p in others]
     ref_spec = spectra[reference]
     norm = shape_dna_distance(dnas[reference], np.zeros_like(dnas[reference]))
@@ -867,7 +997,7 @@ def analyze_poses(
                 with threadpool_limits(1):
                     score = map_confidence(poses[reference], poses[p], composed, landmarks)
                 if score >= confidence[p] - 0.05:  # the symmetry is itself approximate
-                    correspondence[p], confidence[p] = composed, score
+                    correspondence[p], confidence[p] = composed, min(score, caps.get(p, 1.0))
                     orientation[p] = map_orientation(poses[reference], poses[p], composed)
     flagged = [p for p in others if confidence[p] < MAP_CONFIDENCE_FLAG]
     if on_bad_map == "drop" and len(flagged) == len(others):

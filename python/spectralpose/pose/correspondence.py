@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -43,7 +43,9 @@ __all__ = [
     "map_distortion",
     "map_orientation",
     "mirror_symmetry",
+    "near_symmetries",
     "nearest_neighbors",
+    "refine_correspondence",
     "spectral_correspondence",
 ]
 
@@ -347,10 +349,14 @@ def map_confidence(
     (:func:`map_orientation`) is mixed. Isometries score 1 whether direct or mirrored, so a
     left/right mirror image (which the accuracy figures accept) is not penalized; a map that
     tears, folds or scrambles a part, or mirrors only a part, loses the vertices involved.
-    It estimates the fraction of vertices matched within 0.05·√area: measured over 140 maps of
-    7 families (the pipeline's, their mirror images, maps of a weakened pipeline, after a
-    rotated near-degenerate pair, with a limb's matches permuted) the correlation is 0.84 and
-    the mean absolute difference 0.09; see :data:`~spectralpose.analysis.MAP_CONFIDENCE_FLAG`.
+    It estimates the fraction of vertices matched within 0.05·√area: measured over 171 maps of
+    11 families (``benchmarks/calibrate_confidence.py``: the pipeline's, with a limb's worth of
+    matches scrambled, of a weakened pipeline) the correlation is 0.77 and the mean absolute
+    difference 0.10; see :data:`~spectralpose.analysis.MAP_CONFIDENCE_FLAG`. It is blind to a
+    map that is near-isometric but wrong, e.g. a figure nearly the same front and back matched
+    front to back (right but on the feet and face, 0.90–0.95 here while 0.26 of the vertices
+    lie within 0.05·√area); the pose analysis lowers such a map's confidence when the
+    reference's near-symmetries (:func:`near_symmetries`) give an equally confident rival.
     """
     lm = landmarks if landmarks is not None else geodesic_landmarks(reference_mesh)
     scale = np.sqrt(reference_mesh.area / pose_mesh.area)
@@ -507,6 +513,8 @@ def spectral_correspondence(
     full_iterations: int = 2,
     switch_rtol: float = 0.1,
     exclude_identity: bool = False,
+    starts: int = 1,
+    landmarks: GeodesicLandmarks | None = None,
 ) -> Correspondence:
     """Point map from the reference pose to another pose without registration.
 
@@ -535,11 +543,56 @@ def spectral_correspondence(
     exclude_identity : bool
         Skip the identity order with all signs positive: with ``pose`` = ``reference`` this
         finds the shape's intrinsic self-symmetry (see :func:`intrinsic_symmetry`).
+    starts : int
+        The ``starts`` best sign patterns of the search (by their short refinement's
+        residual) are each refined to full resolution; with the meshes, the map of highest
+        :func:`map_confidence` wins (the lowest distortion on a tie within
+        :data:`START_TIE`). A near-symmetry other than left/right (a figure nearly the same
+        front and back) gives two patterns of nearly equal residual whose maps differ.
+        Measured with 5 starts on the random-pose quadruped stand-in
+        (``benchmarks/_figure_sets.py``, 4 poses): 0.813 → 0.84 of the vertices matched, for
+        5× the refinement's cost; the default (1) is the single best pattern.
+    landmarks : GeodesicLandmarks, optional
+        The reference's (:func:`geodesic_landmarks`), for ``starts`` > 1.
 
     Returns
     -------
     Correspondence
     """
+    candidates = _correspondence_candidates(
+        reference, pose, reference_mesh, pose_mesh, schedules, d_init, n_samples, n_probe,
+        full_iterations, switch_rtol, exclude_identity, starts,
+    )  # fmt: skip
+    if len(candidates) == 1 or reference_mesh is None or pose_mesh is None:
+        return candidates[0]
+    lm = landmarks if landmarks is not None else geodesic_landmarks(reference_mesh)
+    scored = [
+        replace(c, confidence=map_confidence(reference_mesh, pose_mesh, c.match, lm))
+        for c in candidates
+    ]
+    top = max(c.confidence for c in scored)
+    return min((c for c in scored if c.confidence >= top - START_TIE), key=lambda c: c.distortion)
+
+
+#: Two starts' confidences closer than this are a tie, broken by the lower distortion.
+START_TIE = 0.01
+
+
+def _correspondence_candidates(
+    reference: Spectrum,
+    pose: Spectrum,
+    reference_mesh: Mesh | None,
+    pose_mesh: Mesh | None,
+    schedules: tuple[tuple[int, int], ...],
+    d_init: int,
+    n_samples: int,
+    n_probe: int,
+    full_iterations: int,
+    switch_rtol: float,
+    exclude_identity: bool,
+    starts: int,
+) -> list[Correspondence]:
+    """The refined maps of the ``starts`` best sign patterns, best residual first."""
     k_avail = min(reference.k, pose.k)
     schedules = tuple((min(int(k), k_avail), int(st)) for k, st in schedules)
     with_meshes = reference_mesh is not None and pose_mesh is not None
@@ -566,7 +619,7 @@ def spectral_correspondence(
     r1, p1 = _sample(reference, n_probe, 1), _sample(pose, n_probe, 2)
     a1, b1, w1 = phi_r[r1], phi_p[p1], weights(r1)
     ks_probe = list(range(k0, min(k0 + 12, k_max) + 1, 4))
-    best: tuple[float, np.ndarray, np.ndarray] | None = None
+    scored: list[tuple[float, np.ndarray, np.ndarray]] = []
     for order in _candidate_orders(reference, pose, d_init, switch_rtol):
         cols = np.concatenate([[0], 1 + order])
         for bits in itertools.product((1.0, -1.0), repeat=d_init):
@@ -575,17 +628,54 @@ def spectral_correspondence(
                 continue
             init, _ = nearest_neighbors(a1[:, :k0], b1[:, cols] * signs)
             _, _, res = _zoomout(a1, b1, w1, init, ks_probe, least_squares=True)
-            if best is None or res < best[0]:
-                best = (res, signs, cols)
-    assert best is not None
-    _, signs, cols = best
+            scored.append((res, signs, cols))
+    scored.sort(key=lambda t: t[0])
+    candidates = [
+        _refine(
+            reference, pose, reference_mesh, pose_mesh, phi_r, phi_p, signs, cols,
+            schedules, n_samples, full_iterations,
+        )
+        for _, signs, cols in scored[: max(1, starts)]
+    ]  # fmt: skip
+    return candidates
+
+
+def _refine(
+    reference: Spectrum,
+    pose: Spectrum,
+    reference_mesh: Mesh | None,
+    pose_mesh: Mesh | None,
+    phi_r: np.ndarray,
+    phi_p: np.ndarray,
+    signs: np.ndarray | None,
+    cols: np.ndarray,
+    schedules: tuple[tuple[int, int], ...],
+    n_samples: int,
+    full_iterations: int,
+    start: np.ndarray | None = None,
+) -> Correspondence:
+    """Steps 2 and 3 of :func:`spectral_correspondence` from one sign pattern, or with
+    ``start`` (a full point map, reference → pose vertex) from that map instead: each sample's
+    first match is the pose sample nearest (in 3-D) to the vertex ``start`` matches it to."""
+    k0 = cols.size
+    if start is not None:
+        tree_p = pose_mesh.vertices if pose_mesh is not None else phi_p[:, 1:4]
+
+    def first(r: np.ndarray, p: np.ndarray) -> np.ndarray:
+        if start is None:
+            return nearest_neighbors(phi_r[r][:, :k0], phi_p[p][:, cols] * signs)[0]
+        return nearest_neighbors(tree_p[start[r]], tree_p[p])[0]
+
+    def weights(idx: np.ndarray) -> np.ndarray:
+        w = reference.mass[idx]
+        return w / w.sum()
 
     # 2. spectral upsampling on a larger sample; the schedule whose sample map has the lowest
     #    distortion goes on (measured on Sumner horse and cat and CraGL cheburashka poses: the
     #    same choice as the full-resolution distortion in every case)
     r2, p2 = _sample(reference, n_samples, 3), _sample(pose, n_samples, 4)
     a2, b2, w2 = phi_r[r2], phi_p[p2], weights(r2)
-    init, _ = nearest_neighbors(a2[:, :k0], b2[:, cols] * signs)
+    init = first(r2, p2)
     init, _, _ = _zoomout(a2, b2, w2, init, [k0])  # every schedule's first step
     k_final, step = schedules[0]
     if len(schedules) > 1:
@@ -594,7 +684,7 @@ def spectral_correspondence(
         assert reference_mesh is not None and pose_mesh is not None
         r3, p3 = r2[::COMPARE_EVERY], p2[::COMPARE_EVERY]
         a3, b3, w3 = phi_r[r3], phi_p[p3], weights(r3)
-        init3, _ = nearest_neighbors(a3[:, :k0], b3[:, cols] * signs)
+        init3 = first(r3, p3)
         init3, _, _ = _zoomout(a3, b3, w3, init3, [k0])
         sample_distortion = _sample_graph_distortion(reference_mesh, pose_mesh, r3, p3)
         lowest = np.inf
@@ -619,4 +709,117 @@ def spectral_correspondence(
     score = np.nan
     if reference_mesh is not None and pose_mesh is not None:
         score = map_distortion(reference_mesh, pose_mesh, full)
-    return Correspondence(full, c, signs[1:], float(dist.mean()), float(score))
+    sg = signs[1:] if signs is not None else np.ones(k0 - 1)
+    return Correspondence(full, c, sg, float(dist.mean()), float(score))
+
+
+def refine_correspondence(
+    reference: Spectrum,
+    pose: Spectrum,
+    match: np.ndarray,
+    *,
+    reference_mesh: Mesh,
+    pose_mesh: Mesh,
+    schedules: tuple[tuple[int, int], ...] = DEFAULT_SCHEDULES,
+    n_samples: int = 5000,
+    full_iterations: int = 2,
+    k_start: int = 5,
+) -> Correspondence:
+    """:func:`spectral_correspondence`'s refinement (ZoomOut) started from a given point map.
+
+    The functional map is fitted to ``match`` on the first ``k_start`` eigenfunctions, then
+    grown as in :func:`spectral_correspondence`. On 5 (the sign search's basis, the default)
+    only the start's coarse layout is kept: measured on the procedural humanoid, pyFM's maps of
+    the wave and the star (0.84, 0.88 matched) refined to 0.41 and 0.51; from 13, to 0.98 and
+    0.97 (21: 0.98, 0.94; 33: 0.97, 0.99). The pose analysis uses 5: its near-symmetry stage
+    wants rivals that may leave the start's basin (from 13, every rival of the humanoid's
+    front-to-back maps stayed with its start and none was flagged). A map that is right
+    in the large but wrong in the small (a part matched to its front/back mirror, the
+    composition of a map with a near-symmetry of the reference) is pulled into the basin of
+    the nearest map the spectra agree on. ``match`` : (n_ref,) int64, reference → pose vertex.
+    """
+    k_avail = min(reference.k, pose.k)
+    schedules = tuple((min(int(k), k_avail), int(st)) for k, st in schedules)
+    k_max = max(k for k, _ in schedules)
+    m = np.asarray(match, dtype=np.int64)
+    if m.shape != (reference.n_vertices,) or m.min() < 0 or m.max() >= pose.n_vertices:
+        raise ValueError(
+            f"match: expected {reference.n_vertices} pose vertex indices in "
+            f"[0, {pose.n_vertices}) (got shape {m.shape}); pass a reference -> pose point map"
+        )
+    if not 2 <= int(k_start) <= k_max:
+        raise ValueError(
+            f"k_start: the start's functional map needs 2 to {k_max} eigenfunctions (got "
+            f"{k_start}); pass a value in that range"
+        )
+    return _refine(
+        reference, pose, reference_mesh, pose_mesh, unit_area_basis(reference, k_max),
+        unit_area_basis(pose, k_max), None, np.arange(int(k_start)), schedules, n_samples,
+        full_iterations, start=m,
+    )  # fmt: skip
+
+
+#: Self-maps of the reference tried by :func:`near_symmetries` (the best sign patterns of its
+#: self-correspondence). Measured on the procedural humanoid (feet and nose forward, 4k
+#: vertices): the left/right mirror, the front/back near-mirror and their composition came
+#: first, second and third of 8 (at 2.9k vertices neither near-mirror was among the first 3).
+NEAR_SYMMETRY_STARTS = 4
+
+#: A self-map counts as a near-symmetry at this :func:`map_confidence` or more. Measured on the
+#: procedural humanoid: its front/back near-mirrors (wrong only on the feet and nose, ~5% of
+#: the area) scored 0.896, the other self-maps 0.65–0.85; a map composed with one of them is
+#: as consistent as the map itself, so the confidence cannot tell them apart unless the map is
+#: refined afterwards (:func:`refine_correspondence`).
+NEAR_SYMMETRY_CONFIDENCE = 0.85
+
+
+def near_symmetries(
+    spectrum: Spectrum, mesh: Mesh, landmarks: GeodesicLandmarks | None = None
+) -> list[np.ndarray]:
+    """Near-isometric self-maps of a surface that has more than its left/right symmetry.
+
+    The :data:`NEAR_SYMMETRY_STARTS` best starts of the surface's correspondence to itself
+    without the identity; those of :func:`map_confidence` at least
+    :data:`NEAR_SYMMETRY_CONFIDENCE` are returned, unless the only one is the most confident
+    orientation-reversing self-map (the left/right symmetry: a map composed with it is only
+    its mirror image, which the accuracy figures accept and the pose analysis handles by
+    itself): then none. Self-maps that agree (:func:`maps_agree`) count once. A figure nearly
+    the same front and back (a human body: only the feet and the face tell) has two more: its
+    front/back near-mirror and the half turn about its vertical axis. Returns a list of (n,)
+    int64 maps, the left/right symmetry first (empty when there is no other).
+    """
+    return _near_symmetries(spectrum, mesh, landmarks)[1]
+
+
+def _near_symmetries(
+    spectrum: Spectrum, mesh: Mesh, landmarks: GeodesicLandmarks | None = None
+) -> tuple[np.ndarray | None, list[np.ndarray]]:
+    """:func:`near_symmetries` and the left/right symmetry among them (None if none)."""
+    lm = landmarks if landmarks is not None else geodesic_landmarks(mesh)
+    candidates = _correspondence_candidates(
+        spectrum, spectrum, mesh, mesh, DEFAULT_SCHEDULES, 4, 5000, 1000, 2, 0.1, True,
+        NEAR_SYMMETRY_STARTS,
+    )  # fmt: skip
+    scored = []
+    for c in candidates:
+        conf = map_confidence(mesh, mesh, c.match, lm)
+        if conf >= NEAR_SYMMETRY_CONFIDENCE:
+            scored.append((conf, map_orientation(mesh, mesh, c.match) < 0, c.match))
+    scored.sort(key=lambda t: -t[0])
+    reversing = [t for t in scored if t[1]]
+    lr = reversing[0][2] if reversing else None
+    kept: list[np.ndarray] = [] if lr is None else [lr]
+    identity = np.arange(mesh.n_vertices)
+    for _, _, m in scored:  # several sign patterns may refine to one self-map, or to the identity
+        if not any(maps_agree(mesh, m, k) for k in (*kept, identity)):
+            kept.append(m)
+    if len(kept) <= 1 and lr is not None:
+        return lr, []  # left/right only: a map composed with it is only its mirror image
+    return lr, kept
+
+
+def maps_agree(mesh: Mesh, a: np.ndarray, b: np.ndarray) -> bool:
+    """Two point maps into ``mesh`` are one map when at least 0.8 of their images lie within
+    0.05·√area of each other (the accuracy figures' radius and their "bad map" line)."""
+    d = np.linalg.norm(mesh.vertices[a] - mesh.vertices[b], axis=1)
+    return bool(np.mean(d < 0.05 * np.sqrt(mesh.area)) >= 0.8)
