@@ -15,7 +15,9 @@ procedural figures are symmetric in y by construction). The mean error is the Eu
 distance to the nearer of the two, over √area.
 
 Ours: ``analyze_poses(meshes, k_smooth=None, jobs=1)`` (its maps, mirror handling and repairs;
-the time per pose is the analysis' total, spectra included, over the non-reference poses).
+the time per pose is the analysis' total, spectra included, over the non-reference poses);
+``--without-descriptors`` also runs it with ``descriptors=False`` (the sign search alone) first,
+side by side.
 pyFM: its documented default pipeline (NOTES.md): ``preprocess(n_descr=100, descr_type="WKS",
 subsample_step=5, k_process=100)``, ``fit(K=(35, 35), w_descr=1, w_lap=1e-2, w_dcomm=1e-1,
 w_orient=0)``, ``zoomout_refine(nit=15, step=1)``, ``get_p2p(n_jobs=1)``; timed per pose pair,
@@ -148,6 +150,11 @@ def main() -> None:
     ap.add_argument("--families", default=",".join(FAMILIES))
     ap.add_argument("--poses", type=int, default=0, help="first N non-reference poses (0: all)")
     ap.add_argument("--no-pyfm", action="store_true")
+    ap.add_argument(
+        "--without-descriptors",
+        action="store_true",
+        help="also run the analysis with descriptors=False (the sign search alone), side by side",
+    )
     ap.add_argument("--out", default="")
     args = ap.parse_args()
     rows: dict[str, dict] = {}
@@ -156,15 +163,29 @@ def main() -> None:
         if args.poses:
             meshes, truth = meshes[: args.poses + 1], truth[: args.poses + 1]
         ref, sqa = meshes[0], float(np.sqrt(meshes[0].area))
+        base = None
+        if args.without_descriptors:  # the sign search alone, side by side
+            t = time.perf_counter()
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", SpectralPoseWarning)
+                base = analyze_poses(meshes, k_smooth=None, jobs=1, descriptors=False)
+            base_t = (time.perf_counter() - t) / (len(meshes) - 1)
         t = time.perf_counter()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", SpectralPoseWarning)  # confidence printed instead
             a = analyze_poses(meshes, k_smooth=None, jobs=1)
         ours_t = (time.perf_counter() - t) / (len(meshes) - 1)
         row: dict = {"n_vertices": ref.n_vertices, "ours_s_per_pose": ours_t, "poses": []}
+        if base is not None:
+            row["sign_only_s_per_pose"] = base_t
         for p in range(1, len(meshes)):
             acc, err = figures(meshes[p], a.correspondence[p], truth[p], mirror, sqa)
             pose = {"ours": acc, "ours_err": err, "confidence": float(a.map_confidence[p])}
+            if base is not None:
+                pose["sign_only"] = figures(
+                    meshes[p], base.correspondence[p], truth[p], mirror, sqa
+                )[0]
+                pose["sign_only_confidence"] = float(base.map_confidence[p])
             if not args.no_pyfm:
                 t = time.perf_counter()
                 m = pyfm_map(ref, meshes[p])
@@ -178,6 +199,12 @@ def main() -> None:
             f"worst {min(ours):.3f} err {np.mean([q['ours_err'] for q in row['poses']]):.4f} "
             f"{ours_t:.1f} s/pose"
         )
+        if base is not None:
+            so = [q["sign_only"] for q in row["poses"]]
+            line += (
+                f" | sign search only: mean {np.mean(so):.3f} worst {min(so):.3f} "
+                f"{base_t:.1f} s/pose (time ratio {ours_t / base_t:.2f})"
+            )
         if not args.no_pyfm:
             pf = [q["pyfm"] for q in row["poses"]]
             line += (

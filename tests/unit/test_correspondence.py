@@ -178,3 +178,86 @@ def test_several_starts_keep_the_most_confident_map(quadruped_pair):
     assert max(_within(meshes, three.match, truth), _within(meshes, three.match, truth[lr])) >= (
         REFINED_FLOOR
     )
+
+
+def test_commutator_normal_is_the_commutativity_energy():
+    """``vec(C)ᵀ H vec(C) = Σ_f ‖C B_f − A_f C‖²`` for the functional map's normal matrix."""
+    from spectralpose.pose.correspondence import _commutator_normal
+
+    rng = np.random.default_rng(0)
+    b, a, c = rng.normal(size=(3, 5, 5)), rng.normal(size=(3, 5, 5)), rng.normal(size=(5, 5))
+    x = c.reshape(-1, order="F")
+    energy = sum(np.sum((c @ bf - af @ c) ** 2) for bf, af in zip(b, a, strict=True))
+    assert x @ _commutator_normal(b, a) @ x == pytest.approx(energy, rel=1e-12)
+
+
+@pytest.fixture(scope="module")
+def humanoid_star():
+    """The procedural humanoid's rest pose and its "star" pose (vertex order shuffled as in
+    ``benchmarks/bench_correspondence.py``), their spectra, the star's true position of each
+    reference vertex and the reference's left/right mirror."""
+    from spectralpose import Mesh, laplace_spectrum
+    from spectralpose.samples import figure_poses
+
+    figs = figure_poses(5, kind="humanoid", seed=0)
+    rng = np.random.default_rng(100)
+    perms = [rng.permutation(f.mesh.n_vertices) for f in figs[1:]]
+    star, perm = figs[4], perms[3]
+    pose = Mesh.from_arrays(star.mesh.vertices[perm], np.argsort(perm)[star.mesh.faces])
+    ref = figs[0].mesh
+    x = ref.vertices
+    t = star.bone_transforms[figs[0].bone_of_vertex]
+    truth = np.einsum("nij,nj->ni", t[:, :3, :3], x) + t[:, :3, 3]
+    mirror = nearest_neighbors(x * [1.0, -1.0, 1.0], x)[0]
+    meshes = [ref, pose]
+    return meshes, [laplace_spectrum(m, 61) for m in meshes], truth, mirror
+
+
+def _matched(pose, match, truth, mirror) -> float:
+    """Fraction of reference vertices within 0.05·√area of the truth or of its mirror."""
+    got = pose.vertices[match]
+    e = np.minimum(np.linalg.norm(got - truth, axis=1), np.linalg.norm(got - truth[mirror], axis=1))
+    return float(np.mean(e < 0.05 * np.sqrt(pose.area)))
+
+
+#: The humanoid's star (feet and nose forward; the reference and the pose front/back alike but
+#: for them): measured with this file's fixture (``/tmp``-free, 61 eigenpairs), the sign
+#: search's map goes front to back, 0.275 of the vertices matched (ceiling 0.5); the
+#: descriptor-initialised map 0.999 (floor 0.95), at the higher confidence (0.972 against
+#: 0.939), so the pose analysis' first pass keeps it (benchmarks/RESULTS.md, "Descriptor-
+#: initialised maps next to the sign search").
+SIGN_SEARCH_BROKEN_BELOW = 0.5
+DESCRIPTOR_FLOOR = 0.95
+
+
+def test_descriptor_start_repairs_what_the_sign_search_breaks(humanoid_star):
+    from spectralpose.pose.analysis import _match
+    from spectralpose.pose.correspondence import (
+        descriptor_correspondence,
+        geodesic_landmarks,
+        spectral_correspondence,
+    )
+
+    meshes, spectra, truth, mirror = humanoid_star
+    kw = {"reference_mesh": meshes[0], "pose_mesh": meshes[1]}
+    sign = spectral_correspondence(*spectra, **kw)
+    assert _matched(meshes[1], sign.match, truth, mirror) < SIGN_SEARCH_BROKEN_BELOW
+    descr = descriptor_correspondence(*spectra, **kw)
+    assert descr.match.shape == (meshes[0].n_vertices,) and descr.match.dtype == np.int64
+    assert _matched(meshes[1], descr.match, truth, mirror) >= DESCRIPTOR_FLOOR
+    # the pose analysis' first pass: both maps, the more confident kept
+    lm = geodesic_landmarks(meshes[0])
+    both = _match(*spectra, *meshes, ((60, 4), (40, 2)), 4, (), (), lm, True)
+    alone = _match(*spectra, *meshes, ((60, 4), (40, 2)), 4, (), (), lm, False)
+    assert _matched(meshes[1], alone.match, truth, mirror) < SIGN_SEARCH_BROKEN_BELOW
+    assert _matched(meshes[1], both.match, truth, mirror) >= DESCRIPTOR_FLOOR
+    assert both.confidence > alone.confidence
+
+
+def test_descriptor_map_checks_its_size(humanoid_star):
+    from spectralpose.pose.correspondence import descriptor_functional_map
+
+    meshes, spectra, _, _ = humanoid_star
+    for k in (1, 62):
+        with pytest.raises(ValueError, match=r"k: the functional map needs 2 to 61 eigenpairs"):
+            descriptor_functional_map(*spectra, *meshes, k=k)

@@ -28,6 +28,7 @@ from .correspondence import (
     Correspondence,
     GeodesicLandmarks,
     _scored_symmetry,
+    descriptor_correspondence,
     geodesic_landmarks,
     map_confidence,
     map_orientation,
@@ -145,6 +146,7 @@ class AnalysisParameters:
     neighbourhood: int = 24
     jobs: int = 1
     on_bad_map: OnBadMap = "warn"
+    descriptors: bool = True
 
 
 @dataclass(frozen=True, eq=False)
@@ -414,9 +416,13 @@ def _match(
     pairs: tuple[int, ...] = (),
     angles: tuple[float, ...] = (),
     landmarks: GeodesicLandmarks | None = None,
+    descriptors: bool = False,
 ) -> Correspondence:
     """One pose's map; a retry rotates the pose's near-degenerate ``pairs`` by ``angles``.
-    With ``landmarks`` (the reference's) the map's confidence is computed too."""
+    With ``landmarks`` (the reference's) the map's confidence is computed too; with
+    ``descriptors`` (and ``landmarks``) the descriptor-initialised map
+    (:func:`~spectralpose.correspondence.descriptor_correspondence`) is computed too and kept
+    when it is the more confident (:func:`_more_confident`)."""
     with threadpool_limits(1):
         c = spectral_correspondence(
             reference,
@@ -428,7 +434,25 @@ def _match(
         )
         if landmarks is not None:
             c = replace(c, confidence=map_confidence(ref_mesh, pose_mesh, c.match, landmarks))
+            if descriptors:
+                d = descriptor_correspondence(
+                    reference, pose, reference_mesh=ref_mesh, pose_mesh=pose_mesh,
+                    schedules=schedules,
+                )  # fmt: skip
+                d = replace(d, confidence=map_confidence(ref_mesh, pose_mesh, d.match, landmarks))
+                c = _more_confident(c, d)
     return c
+
+
+def _more_confident(sign: Correspondence, descr: Correspondence) -> Correspondence:
+    """The descriptor-initialised map replaces the sign search's only when it is more confident
+    by :data:`ROUTE_MARGIN`, the margin every other alternative map (a route through another
+    pose, a refinement through a near-symmetry) must clear: the later repairs then start from
+    the map they were measured with. (Measured with any higher confidence winning: the
+    procedural quadruped's pose 3 kept a descriptor map at 0.942, 0.011 above the sign
+    search's, and a near-symmetry's rival at 0.948 no longer cleared the margin: 0.961
+    matched instead of 0.970.)"""
+    return descr if descr.confidence > sign.confidence + ROUTE_MARGIN else sign
 
 
 def _routed_match(
@@ -764,6 +788,7 @@ def analyze_poses(
     jobs: int | None = None,
     names: Sequence[str] | None = None,
     on_bad_map: OnBadMap = "warn",
+    descriptors: bool = True,
 ) -> PoseAnalysis:
     """Which parts of a model are rigid and which bend, from unregistered poses.
 
@@ -813,6 +838,12 @@ def analyze_poses(
         :class:`MapQualityWarning` naming it; ``"drop"`` also leaves it out of the per-vertex
         statistics (curvature range, rigid-fit residual; :attr:`PoseAnalysis.excluded`);
         ``"raise"`` raises :class:`MapQualityError`.
+    descriptors : bool
+        Also compute each pose's descriptor-initialised map
+        (:func:`~spectralpose.correspondence.descriptor_correspondence`: wave-kernel
+        descriptors, a functional map, ZoomOut) next to the sign search's, and keep the more
+        confident of the two. It holds where the sign search breaks (a reference whose first
+        eigenfunctions do not agree with the pose's up to sign and neighbour swaps).
 
     Returns
     -------
@@ -855,6 +886,7 @@ def analyze_poses(
         neighbourhood,
         jobs,
         on_bad_map,
+        bool(descriptors),
     )
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
@@ -910,6 +942,7 @@ def analyze_poses(
                         (),
                         (),
                         landmarks,
+                        descriptors,
                     )
 
         for future in as_completed(pending):

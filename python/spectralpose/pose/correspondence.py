@@ -37,6 +37,8 @@ __all__ = [
     "Correspondence",
     "GeodesicLandmarks",
     "align_eigenfunctions",
+    "descriptor_correspondence",
+    "descriptor_functional_map",
     "geodesic_landmarks",
     "intrinsic_symmetry",
     "map_confidence",
@@ -47,6 +49,7 @@ __all__ = [
     "nearest_neighbors",
     "refine_correspondence",
     "spectral_correspondence",
+    "wave_kernel_signature",
 ]
 
 
@@ -653,15 +656,20 @@ def _refine(
     n_samples: int,
     full_iterations: int,
     start: np.ndarray | None = None,
+    fmap: np.ndarray | None = None,
 ) -> Correspondence:
     """Steps 2 and 3 of :func:`spectral_correspondence` from one sign pattern, or with
     ``start`` (a full point map, reference → pose vertex) from that map instead: each sample's
-    first match is the pose sample nearest (in 3-D) to the vertex ``start`` matches it to."""
+    first match is the pose sample nearest (in 3-D) to the vertex ``start`` matches it to; or
+    with ``fmap`` (a k0 × k0 functional map, pose → reference coefficients) the pose sample
+    nearest in the embedding aligned by it."""
     k0 = cols.size
     if start is not None:
         tree_p = pose_mesh.vertices if pose_mesh is not None else phi_p[:, 1:4]
 
     def first(r: np.ndarray, p: np.ndarray) -> np.ndarray:
+        if fmap is not None:
+            return nearest_neighbors(phi_r[r][:, :k0], phi_p[p][:, :k0] @ fmap.T)[0]
         if start is None:
             return nearest_neighbors(phi_r[r][:, :k0], phi_p[p][:, cols] * signs)[0]
         return nearest_neighbors(tree_p[start[r]], tree_p[p])[0]
@@ -823,3 +831,179 @@ def maps_agree(mesh: Mesh, a: np.ndarray, b: np.ndarray) -> bool:
     0.05·√area of each other (the accuracy figures' radius and their "bad map" line)."""
     d = np.linalg.norm(mesh.vertices[a] - mesh.vertices[b], axis=1)
     return bool(np.mean(d < 0.05 * np.sqrt(mesh.area)) >= 0.8)
+
+
+#: Functional-map size of :func:`descriptor_correspondence`: the documented default of the
+#: descriptor pipelines (pyFM's 35 × 35; Ovsjanikov et al. 2012 use 20–100). Above it the
+#: descriptors do not constrain the map (it is refined by ZoomOut from there).
+DESCRIPTOR_K = 35
+
+#: Wave-kernel energies of the descriptors (log-spaced over the spectrum), of which every
+#: ``DESCRIPTOR_STEP``-th serves as a constraint: pyFM's default (100, every 5th: 20).
+WKS_ENERGIES = 100
+DESCRIPTOR_STEP = 5
+
+#: Relative weights of the functional-map energy's terms (each term normalized to unit scale
+#: first): descriptor preservation 1, Laplacian commutativity 1e-2, descriptor commutativity
+#: 1e-1 (pyFM's documented defaults), orientation preservation 1e-1 (as the descriptor
+#: commutativity: both are commutativity with an operator built from one descriptor).
+FM_WEIGHTS = (1.0, 1e-2, 1e-1, 1e-1)
+
+
+def wave_kernel_signature(spectrum: Spectrum, n_energies: int = WKS_ENERGIES) -> np.ndarray:
+    """Wave kernel signature (Aubry et al. 2011) of every vertex, from the spectrum.
+
+    ``WKS(x, e) = Σ_k φ_k(x)² g_e(λ_k) / Σ_k g_e(λ_k)`` with ``g_e(λ) = exp(−(e − log λ)² /
+    2σ²)``, the energies ``e`` evenly spaced in ``[log λ_1, log λ_max]`` and ``σ`` seven times
+    their spacing (the paper's choice), in the unit-area basis (scale-invariant). The constant
+    eigenfunction is left out. Returns an (n, n_energies) array.
+    """
+    lo = spectrum.n_zero
+    lam = np.maximum(spectrum.eigenvalues[lo:] * spectrum.area, 1e-12)
+    phi = unit_area_basis(spectrum)[:, lo:]
+    log_l = np.log(lam)
+    e = np.linspace(log_l[0], log_l[-1], n_energies)
+    sigma = 7.0 * (e[1] - e[0]) if n_energies > 1 else 1.0
+    g = np.exp(-((e[None, :] - log_l[:, None]) ** 2) / (2 * sigma**2))  # (k, energies)
+    return (phi**2 @ g) / g.sum(axis=0)
+
+
+def _unit_gradients(mesh: Mesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per face of ``mesh`` scaled to unit area: the three hat functions' gradients (m, 3, 3),
+    the unit normals (m, 3) and the areas (m,)."""
+    x = mesh.vertices / np.sqrt(mesh.area)
+    f = mesh.faces
+    p0, p1, p2 = x[f[:, 0]], x[f[:, 1]], x[f[:, 2]]
+    n = np.cross(p1 - p0, p2 - p0)
+    twice = np.linalg.norm(n, axis=1)
+    twice = np.where(twice > 0, twice, np.inf)
+    n = n / twice[:, None]
+    edges = np.stack([p2 - p1, p0 - p2, p1 - p0], axis=1)  # opposite each corner
+    grads = np.cross(n[:, None, :], edges) / twice[:, None, None]
+    return grads, n, twice / 2
+
+
+def _descriptor_operators(
+    spectrum: Spectrum, mesh: Mesh, descr: np.ndarray, k: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """In the first ``k`` unit-area eigenfunctions: the descriptors' coefficients (k, q), their
+    multiplication operators (q, k, k) and orientation operators ``g ↦ ⟨n × ∇f, ∇g⟩`` (q, k, k)."""
+    phi = unit_area_basis(spectrum, k)
+    n, q = descr.shape
+    w = spectrum.mass / spectrum.area
+    wd = w[:, None] * descr
+    coef = phi.T @ wd
+    # M_f[i, j] = Σ_x φ_i φ_j w f: one GEMM over (x) of φ against φ_j·(w f)_q
+    mult = (phi.T @ (phi[:, :, None] * wd[:, None, :]).reshape(n, k * q)).reshape(k, k, q)
+    grads, normals, areas = _unit_gradients(mesh)
+    f = mesh.faces
+    gt = grads.transpose(0, 2, 1)  # (m, 3 dims, 3 corners)
+    grad_phi = gt @ phi[f]  # (m, 3, k)
+    rot = np.cross(normals[:, None, :], (gt @ descr[f]).transpose(0, 2, 1))  # (m, q, 3): n × ∇f
+    mean_phi = phi[f].mean(axis=1) * areas[:, None]  # (m, k), area-weighted face means
+    inner = (rot @ grad_phi).reshape(len(f), q * k)  # ⟨n × ∇f_q, ∇φ_j⟩ per face
+    orient = (mean_phi.T @ inner).reshape(k, q, k)
+    return coef, mult.transpose(2, 0, 1), orient.transpose(1, 0, 2)
+
+
+def _commutator_normal(ops_p: np.ndarray, ops_r: np.ndarray) -> np.ndarray:
+    """``Σ_f KᵀK`` of ``‖C B_f − A_f C‖²`` in ``vec(C)`` (column-major), ``B`` the pose's
+    operators and ``A`` the reference's: ``K = Bᵀ ⊗ I − I ⊗ A``, so ``KᵀK = BBᵀ ⊗ I + I ⊗ AᵀA
+    − B ⊗ A − (B ⊗ A)ᵀ``; the sums over ``f`` are taken before the Kronecker products."""
+    q, k, _ = ops_p.shape
+    eye = np.eye(k)
+    h = np.kron(np.einsum("fij,fkj->ik", ops_p, ops_p), eye)
+    h += np.kron(eye, np.einsum("fji,fjk->ik", ops_r, ops_r))
+    # Σ_f (B_f ⊗ A_f)[i·k + a, j·k + b] = Σ_f B_f[i, j] A_f[a, b]
+    cross = (ops_p.reshape(q, k * k).T @ ops_r.reshape(q, k * k)).reshape(k, k, k, k)
+    cross = cross.transpose(0, 2, 1, 3).reshape(k * k, k * k)
+    h -= cross + cross.T
+    return h
+
+
+def descriptor_functional_map(
+    reference: Spectrum,
+    pose: Spectrum,
+    reference_mesh: Mesh,
+    pose_mesh: Mesh,
+    *,
+    k: int = DESCRIPTOR_K,
+    weights: tuple[float, float, float, float] = FM_WEIGHTS,
+) -> np.ndarray:
+    """Functional map ``C`` (k × k, pose → reference coefficients, unit-area bases) fitted to
+    wave-kernel descriptors without any start map (Ovsjanikov et al. 2012; Nogneng &
+    Ovsjanikov 2017; Ren et al. 2018).
+
+    Minimizes ``w₀‖C A_p − A_r‖² + w₁‖C Λ_p − Λ_r C‖² + w₂ Σ_f ‖C M_f^p − M_f^r C‖² +
+    w₃ Σ_f ‖C O_f^p − O_f^r C‖²``: descriptor preservation, commutativity with the Laplacian,
+    with each descriptor's multiplication operator and with its orientation operator
+    ``g ↦ ⟨n × ∇f, ∇g⟩`` (which a direct map commutes with and a mirror image anti-commutes
+    with: without it, a left/right symmetric shape's energy is as low for the mirror image, and
+    the minimizer blends the two). Each term is divided by its own scale on the reference (the
+    weights are relative). A quadratic energy: one linear solve of size k².
+    """
+    if not 2 <= k <= min(reference.k, pose.k):
+        raise ValueError(
+            f"k: the functional map needs 2 to {min(reference.k, pose.k)} eigenpairs (the "
+            f"spectra's; got {k}); pass a value in that range or compute more eigenpairs"
+        )
+    dr = wave_kernel_signature(reference)[:, ::DESCRIPTOR_STEP]
+    dp = wave_kernel_signature(pose)[:, ::DESCRIPTOR_STEP]
+    # each descriptor to unit norm on its surface (the kernels' magnitudes differ by energy)
+    dr = dr / np.sqrt((reference.mass / reference.area) @ dr**2)
+    dp = dp / np.sqrt((pose.mass / pose.area) @ dp**2)
+    ar, mr, orr = _descriptor_operators(reference, reference_mesh, dr, k)
+    ap, mp, orp = _descriptor_operators(pose, pose_mesh, dp, k)
+    eye = np.eye(k)
+    lam_r = reference.eigenvalues[:k] * reference.area
+    lam_p = pose.eigenvalues[:k] * pose.area
+    lap = ((lam_r[:, None] - lam_p[None, :]) ** 2).reshape(-1, order="F")  # vec of (i, j)
+    w0, w1, w2, w3 = weights
+    h_descr = np.kron(ap @ ap.T, eye)
+    h_mult = _commutator_normal(mp, mr)
+    h_orient = _commutator_normal(orp, orr)
+
+    def unit(h: np.ndarray) -> float:
+        return 1.0 / max(float(np.trace(h)), 1e-300) * k
+
+    h = (
+        w0 * unit(h_descr) * h_descr
+        + w1 * k / max(float(lap.sum()), 1e-300) * np.diag(lap)
+        + w2 * unit(h_mult) * h_mult
+        + w3 * unit(h_orient) * h_orient
+    )
+    g = w0 * unit(h_descr) * (ar @ ap.T).reshape(-1, order="F")
+    return np.linalg.solve(h + 1e-12 * np.trace(h) / k**2 * np.eye(k * k), g).reshape(
+        (k, k), order="F"
+    )
+
+
+def descriptor_correspondence(
+    reference: Spectrum,
+    pose: Spectrum,
+    *,
+    reference_mesh: Mesh,
+    pose_mesh: Mesh,
+    schedules: tuple[tuple[int, int], ...] = DEFAULT_SCHEDULES,
+    k: int = DESCRIPTOR_K,
+    n_samples: int = 5000,
+    full_iterations: int = 2,
+) -> Correspondence:
+    """A point map initialised by wave-kernel descriptors instead of the sign search.
+
+    :func:`descriptor_functional_map` (``k`` × ``k``), its point map on the refinement's
+    samples (each to the pose sample nearest in the embedding aligned by it), then
+    :func:`spectral_correspondence`'s refinement (ZoomOut) from ``k``; a schedule ending
+    below ``k`` ends at ``k``. It needs no sign pattern, so it holds
+    where the sign search's assumption (the first eigenfunctions agree up to sign and
+    neighbour swaps) fails; it is noisier where that assumption holds.
+    """
+    c = descriptor_functional_map(reference, pose, reference_mesh, pose_mesh, k=k)
+    k_avail = min(reference.k, pose.k)
+    schedules = tuple((max(min(int(kf), k_avail), k), int(st)) for kf, st in schedules)
+    k_max = max(kf for kf, _ in schedules)
+    return _refine(
+        reference, pose, reference_mesh, pose_mesh, unit_area_basis(reference, k_max),
+        unit_area_basis(pose, k_max), None, np.arange(k), schedules, n_samples,
+        full_iterations, fmap=c,
+    )  # fmt: skip
