@@ -5,6 +5,7 @@
     OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/compare_versions.py \\
         /tmp/old/python 4
 
+Several other copies may be given, comma-separated (each printed by its path).
 Each round runs each version in a fresh process (interleaved, jobs = 2), so the figures include
 the process start and first-call costs; the medians and their ratio are printed at the end.
 """
@@ -38,13 +39,15 @@ print(json.dumps(dict(a.timings, wall=time.perf_counter() - t)))
 
 
 def main() -> None:
-    other, rounds = sys.argv[1], int(sys.argv[2]) if len(sys.argv) > 2 else 4
+    others, rounds = sys.argv[1].split(","), int(sys.argv[2]) if len(sys.argv) > 2 else 4
     bench = Path(__file__).resolve().parent
     here = str(bench.parent / "python")
-    rows: dict[str, list[dict]] = {"other": [], "this": []}
+    paths = {("other" if len(others) == 1 else o): o for o in others}
+    paths["this"] = ""
+    rows: dict[str, list[dict]] = {n: [] for n in paths}
     for _ in range(rounds):
-        for name in rows:
-            code = CODE.format(bench=str(bench), other=other if name == "other" else "", here=here)
+        for name, other in paths.items():
+            code = CODE.format(bench=str(bench), other=other, here=here)
             out = subprocess.run(
                 [sys.executable, "-c", code], capture_output=True, text=True, check=True
             ).stdout
@@ -53,7 +56,9 @@ def main() -> None:
     med = {n: {k: float(np.median([r[k] for r in rs])) for k in rs[0]} for n, rs in rows.items()}
     for n, m in med.items():
         print(n, "median", {k: round(v, 2) for k, v in m.items()})
-    print(f"ratio this / other (wall): {med['this']['wall'] / med['other']['wall']:.2f}")
+    for n in paths:
+        if n != "this":
+            print(f"ratio this / {n} (wall): {med['this']['wall'] / med[n]['wall']:.2f}")
 
 
 if __name__ == "__main__":

@@ -422,7 +422,8 @@ def _match(
     With ``landmarks`` (the reference's) the map's confidence is computed too; with
     ``descriptors`` (and ``landmarks``) the descriptor-initialised map
     (:func:`~spectralpose.correspondence.descriptor_correspondence`) is computed too and kept
-    when it is the more confident (:func:`_more_confident`)."""
+    when it is the more confident (:func:`_more_confident`): not computed when the sign
+    search's map is confident enough that it could not win."""
     with threadpool_limits(1):
         c = spectral_correspondence(
             reference,
@@ -434,7 +435,9 @@ def _match(
         )
         if landmarks is not None:
             c = replace(c, confidence=map_confidence(ref_mesh, pose_mesh, c.match, landmarks))
-            if descriptors:
+            # the descriptor map replaces this one only above its confidence + ROUTE_MARGIN,
+            # and no confidence exceeds 1: at 1 - ROUTE_MARGIN or more it cannot win
+            if descriptors and c.confidence < 1.0 - ROUTE_MARGIN:
                 d = descriptor_correspondence(
                     reference, pose, reference_mesh=ref_mesh, pose_mesh=pose_mesh,
                     schedules=schedules,

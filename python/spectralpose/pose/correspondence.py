@@ -843,10 +843,12 @@ DESCRIPTOR_K = 35
 WKS_ENERGIES = 100
 DESCRIPTOR_STEP = 5
 
-#: Relative weights of the functional-map energy's terms (each term normalized to unit scale
-#: first): descriptor preservation 1, Laplacian commutativity 1e-2, descriptor commutativity
-#: 1e-1 (pyFM's documented defaults), orientation preservation 1e-1 (as the descriptor
-#: commutativity: both are commutativity with an operator built from one descriptor).
+#: Relative weights of the functional-map energy's terms: descriptor preservation 1, Laplacian
+#: commutativity 1e-2, descriptor commutativity 1e-1 (the proportions of pyFM's documented
+#: defaults), orientation preservation 1e-1 (as the descriptor commutativity: both are
+#: commutativity with an operator built from one descriptor). Each term is first divided by
+#: its own scale (the trace of its normal matrix per unknown), so the weights do not depend
+#: on the mesh; they were not tuned (one setting, measured as is on every family).
 FM_WEIGHTS = (1.0, 1e-2, 1e-1, 1e-1)
 
 
