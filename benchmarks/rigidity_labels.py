@@ -14,21 +14,23 @@ correspondence (the identity: shared vertex ids).
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 import warnings
 
 import numpy as np
 from scipy.stats import spearmanr
-
-from spectralpose import Mesh
-from spectralpose.pose.analysis import PoseAnalysis, analyze_poses
-from spectralpose.pose.rigidity import rigid_fit_residuals
 from tests.realdata._cragl_labels import articulated_label, cragl_transforms
 from tests.realdata._skeleton_metrics import read_dmat
 from tests.realdata.test_pose_analysis_realdata import auc, load, oracle_range, rank_fusion
 
-DATA = "/work/shared/data"
+from spectralpose import Mesh
+from spectralpose.pose.analysis import PoseAnalysis, analyze_poses
+from spectralpose.pose.rigidity import rigid_fit_residuals
+
+#: the shared data folder, as the tests find it
+DATA = os.environ.get("SPECTRALPOSE_DATA", "../shared/data")
 
 
 def oracle_residual(a: PoseAnalysis) -> np.ndarray:
