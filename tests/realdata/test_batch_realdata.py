@@ -76,6 +76,27 @@ def shrec_folder(tmp_path_factory) -> Path:
     return off
 
 
+#: The classes the executor comparisons (--jobs 1, Dask) run on: three of the five, so that
+#: each comparison costs about a third of a full run (the human class alone, 10 meshes and
+#: the bad files, takes as long as the other four at --jobs 1). Items are independent, so
+#: their results must equal the full reference run's byte for byte.
+SUBSET = ("octopus", "hand", "plier")
+
+
+@pytest.fixture(scope="module")
+def shrec_subset(shrec_folder, tmp_path_factory) -> Path:
+    """The files of :data:`SUBSET` (SHREC07 ids 121-140 octopus, 181-200 hand, 201-220
+    plier) and the class made of one bad file, symlinked."""
+    off = tmp_path_factory.mktemp("shrec07_subset") / "off"
+    off.mkdir()
+    for f in sorted(shrec_folder.glob("*.off")):
+        n = int(f.stem)
+        if 121 <= n <= 140 or 181 <= n <= 220 or f.name == BAD_ALONE:
+            (off / f.name).symlink_to(f.resolve())
+    (off.parent / "seg").symlink_to((shrec_folder.parent / "seg").resolve())
+    return off
+
+
 def records(out: Path) -> dict[str, dict]:
     return {
         (r := json.loads(line))["item"]: r
@@ -95,8 +116,8 @@ def report_throughput(label: str, out: Path) -> None:
     )
 
 
-def assert_same_results(a: Path, b: Path) -> None:
-    for item in CLASSES:
+def assert_same_results(a: Path, b: Path, items: tuple[str, ...] = tuple(CLASSES)) -> None:
+    for item in items:
         da = json.loads((a / "items" / item / "result.json").read_text())
         db = json.loads((b / "items" / item / "result.json").read_text())
         assert da["params_hash"] == db["params_hash"]
@@ -162,22 +183,23 @@ def test_shrec07_batch_items_bad_files_and_ground_truth(reference_run):
         assert (out / ref).is_file(), ref
 
 
-def test_shrec07_jobs1_same_results(shrec_folder, reference_run, tmp_path):
+def test_shrec07_jobs1_same_results(shrec_subset, reference_run, tmp_path):
     _, ref = reference_run
     out = tmp_path / "jobs1"
-    proc = run_cli("batch", str(shrec_folder), "-o", str(out), "--jobs", "1", *ARGS)
-    assert proc.returncode == 1, proc.stderr
-    report_throughput("--jobs 1", out)
-    assert_same_results(ref, out)
+    proc = run_cli("batch", str(shrec_subset), "-o", str(out), "--jobs", "1", *ARGS)
+    assert proc.returncode == 1, proc.stderr  # the class made of one bad file fails
+    assert set(records(out)) == {*SUBSET, "fourleg"}
+    report_throughput("--jobs 1 (3 classes)", out)
+    assert_same_results(ref, out, SUBSET)
 
 
-def test_shrec07_dask_localcluster_same_results(shrec_folder, reference_run, tmp_path):
+def test_shrec07_dask_localcluster_same_results(shrec_subset, reference_run, tmp_path):
     pytest.importorskip("distributed")
     _, ref = reference_run
     out = tmp_path / "dask"
     proc = run_cli(
         "batch",
-        str(shrec_folder),
+        str(shrec_subset),
         "-o",
         str(out),
         "--scheduler",
@@ -187,11 +209,12 @@ def test_shrec07_dask_localcluster_same_results(shrec_folder, reference_run, tmp
         *ARGS,
     )
     assert proc.returncode == 1, proc.stderr
-    report_throughput("--scheduler dask-local (2 workers)", out)
-    assert_same_results(ref, out)
+    assert set(records(out)) == {*SUBSET, "fourleg"}
+    report_throughput("--scheduler dask-local (2 workers, 3 classes)", out)
+    assert_same_results(ref, out, SUBSET)
 
 
-def test_shrec07_kill9_and_resume(shrec_folder, reference_run, tmp_path):
+def test_shrec07_kill9_and_resume(shrec_subset, reference_run, tmp_path):
     _, ref = reference_run
     out = tmp_path / "killed"
     cmd = [
@@ -199,7 +222,7 @@ def test_shrec07_kill9_and_resume(shrec_folder, reference_run, tmp_path):
         "-m",
         "spectralpose.cli",
         "batch",
-        str(shrec_folder),
+        str(shrec_subset),
         "-o",
         str(out),
         "--jobs",
@@ -222,11 +245,11 @@ def test_shrec07_kill9_and_resume(shrec_folder, reference_run, tmp_path):
     items = out / "items"
     visible = [p for p in items.iterdir() if not p.name.startswith(".")]
     assert all((p / "result.json").is_file() for p in visible)  # no half-written item folder
-    assert 2 <= len(visible) < len(CLASSES)
+    assert 2 <= len(visible) < len(SUBSET) + 1  # items: SUBSET and the bad class
     done = {p.name: (p / "result.json").stat().st_mtime_ns for p in visible}
 
     resumed = run_cli(
-        "batch", str(shrec_folder), "-o", str(out), "--jobs", "2", "--resume", "--json", *ARGS
+        "batch", str(shrec_subset), "-o", str(out), "--jobs", "2", "--resume", "--json", *ARGS
     )
     assert resumed.returncode == 1, resumed.stderr  # the bad files still fail
     recs = records(out)
@@ -234,4 +257,4 @@ def test_shrec07_kill9_and_resume(shrec_folder, reference_run, tmp_path):
     assert reused == set(done)  # nothing complete was recomputed ...
     for item, mtime in done.items():
         assert (items / item / "result.json").stat().st_mtime_ns == mtime
-    assert_same_results(ref, out)  # ... and the results equal an uninterrupted run
+    assert_same_results(ref, out, SUBSET)  # ... and the results equal an uninterrupted run
