@@ -19,8 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from spectralpose import MeshQualityWarning, load_mesh
-from spectralpose.pose.analysis import analyze_poses
+from spectralpose import MeshQualityWarning, analyze_poses, load_mesh  # 0.2 trees: no pose/
 
 DATA = Path(
     os.environ.get("SPECTRALPOSE_DATA", Path(__file__).resolve().parents[2] / "shared/data")
