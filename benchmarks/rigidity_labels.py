@@ -18,6 +18,7 @@ import os
 import sys
 import time
 import warnings
+from pathlib import Path
 
 import numpy as np
 from scipy.stats import spearmanr
@@ -50,19 +51,24 @@ def oracle_signals(a: PoseAnalysis) -> dict[str, np.ndarray]:
     return {"range": r, "residual": s, "fusion": rank_fusion(r, s)}
 
 
+def timed_analysis(meshes: list[Mesh]) -> tuple[PoseAnalysis, float]:
+    """The default analysis (jobs 2, warnings silenced) and its wall time in seconds."""
+    t = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        a = analyze_poses(meshes, jobs=2)
+    return a, time.perf_counter() - t
+
+
 def cragl() -> None:
     for name in ("cylinder", "cube", "cheburashka"):
-        folder = __import__("pathlib").Path(DATA) / "cragl_skinning" / name
+        folder = Path(DATA) / "cragl_skinning" / name
         meshes = [load(folder / f"{name}.obj")]
         meshes += [load(p) for p in sorted(folder.glob("poses/*.obj"))]
         w = read_dmat(folder / f"{name}.DMAT")
         old = w.max(axis=1) < 0.9
         new = articulated_label(w, cragl_transforms(folder, name))
-        t = time.perf_counter()
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            a = analyze_poses(meshes, jobs=2)
-        dt = time.perf_counter() - t
+        a, dt = timed_analysis(meshes)
         sig, ora = signals(a), oracle_signals(a)
         row = " ".join(
             f"{k} {auc(v, new):.3f} (old {auc(v, old):.3f}, oracle {auc(ora[k], new):.3f})"
@@ -76,19 +82,13 @@ def cragl() -> None:
 
 
 def spearman_rows(label: str, meshes: list[Mesh]) -> None:
-    t = time.perf_counter()
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        a = analyze_poses(meshes, jobs=2)
-    dt = time.perf_counter() - t
+    a, dt = timed_analysis(meshes)
     sig, ora = signals(a), oracle_signals(a)
     row = " ".join(f"{k} {spearmanr(v, ora[k])[0]:.3f}" for k, v in sig.items())
     print(f"{label}: Spearman vs true map: {row}; {dt:.1f} s", flush=True)
 
 
 def tosca() -> None:
-    from pathlib import Path
-
     for name in ("cat", "horse", "centaur", "victoria"):
         files = sorted(
             (Path(DATA) / "tosca" / name).glob(f"{name}*.off"),
@@ -98,8 +98,6 @@ def tosca() -> None:
 
 
 def sumner() -> None:
-    from pathlib import Path
-
     for family in ("horse", "cat"):
         folder = Path(DATA) / "sumner_deftransfer" / f"{family}-poses"
         files = [folder / f"{family}-reference.obj"]

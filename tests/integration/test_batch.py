@@ -274,6 +274,19 @@ def test_resume_after_sigkill(tmp_path):
 
 
 # --- Dask -------------------------------------------------------------------------------------
+def _local_cluster(distributed):
+    """A LocalCluster of 2 single-thread worker processes on the loopback, no dashboard."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return distributed.LocalCluster(
+            n_workers=2,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+        )
+
+
 @pytest.mark.filterwarnings("ignore")
 def test_dask_localcluster_matches_local_run(tmp_path):
     distributed = pytest.importorskip("distributed")
@@ -281,15 +294,7 @@ def test_dask_localcluster_matches_local_run(tmp_path):
     names = good_meshes(inp)
     local = tmp_path / "local"
     assert run_cli("batch", str(inp), "-o", str(local), "--quiet", *FAST_ARGS).returncode == 0
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        cluster = distributed.LocalCluster(
-            n_workers=2,
-            threads_per_worker=1,
-            processes=True,
-            host="127.0.0.1",
-            dashboard_address=None,
-        )
+    cluster = _local_cluster(distributed)
     try:
         address = cluster.scheduler_address
         assert address.startswith("tcp://127.0.0.1:")
@@ -352,15 +357,7 @@ def test_dask_worker_killed_mid_item_costs_only_that_item_a_retry(tmp_path):
     names = good_meshes(inp)
     local = tmp_path / "local"
     assert run_batch(inp, local, parameters=FAST).ok
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        cluster = distributed.LocalCluster(
-            n_workers=2,
-            threads_per_worker=1,
-            processes=True,
-            host="127.0.0.1",
-            dashboard_address=None,
-        )
+    cluster = _local_cluster(distributed)
     out = tmp_path / "dask"
     killed: dict = {}
     stop = threading.Event()
