@@ -998,10 +998,12 @@ def descriptor_correspondence(
     :func:`spectral_correspondence`'s refinement (ZoomOut) from ``k``; a schedule ending
     below ``k`` ends at ``k``. It needs no sign pattern, so it holds
     where the sign search's assumption (the first eigenfunctions agree up to sign and
-    neighbour swaps) fails; it is noisier where that assumption holds.
+    neighbour swaps) fails; it is noisier where that assumption holds. ``k`` is capped at the
+    spectra's eigenpairs.
     """
-    c = descriptor_functional_map(reference, pose, reference_mesh, pose_mesh, k=k)
     k_avail = min(reference.k, pose.k)
+    k = min(int(k), k_avail)  # spectra shorter than the functional map: all they have
+    c = descriptor_functional_map(reference, pose, reference_mesh, pose_mesh, k=k)
     schedules = tuple((max(min(int(kf), k_avail), k), int(st)) for kf, st in schedules)
     k_max = max(kf for kf, _ in schedules)
     return _refine(
