@@ -146,6 +146,38 @@ def test_on_bad_map_warn_drop_raise(with_a_wrong_model, tmp_path):
     assert np.isnan(legacy.map_confidence).all() and not legacy.excluded.any()
 
 
+def test_another_model_gets_no_isometry_repairs(with_a_wrong_model, monkeypatch):
+    """The descriptor map and the near-symmetry search assume near-isometric poses: the
+    ellipsoid (another model by Shape-DNA) gets no descriptor map, and the reference's
+    near-symmetries are sought only when a pose of its own model is there (the quadruped's
+    second pose; its sign-search map scores 0.995, so it needs no descriptor map either)."""
+    import spectralpose.pose.analysis as analysis
+
+    calls: list[int] = []
+    searched: list[int] = []
+    real_descr, real_sym = analysis.descriptor_correspondence, analysis._near_symmetry_maps
+
+    def descr(reference, pose, **kw):
+        calls.append(kw["pose_mesh"].n_vertices)
+        return real_descr(reference, pose, **kw)
+
+    def sym(*args):
+        searched.append(1)
+        return real_sym(*args)
+
+    monkeypatch.setattr(analysis, "descriptor_correspondence", descr)
+    monkeypatch.setattr(analysis, "_near_symmetry_maps", sym)
+    meshes = with_a_wrong_model
+    with pytest.warns(DifferentModelWarning), pytest.warns(MapQualityWarning):
+        analyze_poses([meshes[0], meshes[2]], **QUICK)
+    assert calls == [] and searched == []
+    # the ellipsoid's confidence stays low without the repairs (as in the test above)
+    with pytest.warns(DifferentModelWarning), pytest.warns(MapQualityWarning):
+        a = analyze_poses(meshes, **QUICK)
+    assert meshes[2].n_vertices not in calls and searched == [1]
+    assert a.map_confidence[2] < MAP_CONFIDENCE_FLAG
+
+
 def test_intrinsic_symmetry_of_a_pose_that_is_not_symmetric_in_space():
     """A walking figure is not mirror-symmetric in space: no principal plane gives its
     left/right symmetry, the spectral self-map does (a principal plane that fits but is wrong

@@ -91,6 +91,15 @@ ROUTE_MARGIN = 0.02
 #: CraGL's cylinder vs cube (0.13: one bent tube and one bent box are alike spectrally).
 DIFFERENT_MODEL_RTOL = 0.22
 
+
+def _relative_dna_distance(reference: Spectrum, pose: Spectrum) -> float:
+    """Shape-DNA distance of ``pose`` from ``reference`` relative to the reference's DNA norm
+    (the measure :data:`DIFFERENT_MODEL_RTOL` bounds)."""
+    a = shape_dna(reference, 10, normalization="area")
+    b = shape_dna(pose, 10, normalization="area")
+    return float(shape_dna_distance(a, b) / shape_dna_distance(a, np.zeros_like(a)))
+
+
 #: A pose's map counts as mirrored when its orientation (area-weighted, +1 direct, −1 mirror)
 #: is below this; maps in between are partly mirrored and composing them would break the rest.
 MIRRORED_BELOW = -0.5
@@ -868,7 +877,10 @@ def analyze_poses(
         (:func:`~spectralpose.correspondence.descriptor_correspondence`: wave-kernel
         descriptors, a functional map, ZoomOut) next to the sign search's, and keep the more
         confident of the two. It holds where the sign search breaks (a reference whose first
-        eigenfunctions do not agree with the pose's up to sign and neighbour swaps).
+        eigenfunctions do not agree with the pose's up to sign and neighbour swaps). A pose
+        that Shape-DNA calls another model (:class:`DifferentModelWarning`) gets neither
+        this map nor the refinements through the reference's near-symmetries: both assume
+        near-isometric poses.
 
     Returns
     -------
@@ -939,10 +951,24 @@ def analyze_poses(
         with threadpool_limits(1):  # while the workers solve the first spectra
             landmarks = geodesic_landmarks(poses[reference])
 
+        # Poses that Shape-DNA says are another model get neither the descriptor map nor the
+        # refinements through the reference's near-symmetries: both rest on the poses being
+        # near-isometric (wave-kernel descriptors and self-maps are isometry invariants), and
+        # measured on SHREC07's human class (10 different models) the descriptor maps changed
+        # no confidence at 1.6x the class's analysis time. Poses of one model stay below
+        # DIFFERENT_MODEL_RTOL, so their analysis is unchanged.
+        same_model: dict[int, bool] = {}
+
         def submit_ready_matches() -> None:
             if heads[reference] is None:
                 return
-            if not symmetry_future:
+            for p in others:
+                if heads[p] is not None and p not in same_model:
+                    same_model[p] = (
+                        _relative_dna_distance(results[reference][0], results[p][0])
+                        <= DIFFERENT_MODEL_RTOL
+                    )
+            if not symmetry_future and any(same_model.values()):
                 if _has_degenerate_pair(heads[reference], RETRY_D_INIT):
                     # a continuous symmetry (a tube): every turn is as right, none to search
                     done: Future = Future()
@@ -967,7 +993,7 @@ def analyze_poses(
                         (),
                         (),
                         landmarks,
-                        descriptors,
+                        descriptors and same_model[p],
                     )
 
         for future in as_completed(pending):
@@ -1004,9 +1030,13 @@ def analyze_poses(
             landmarks,
             runner,
         )
-        repaired, caps = _refine_through_symmetries(
-            repaired,
-            symmetry_future[0].result(),
+        found: tuple[np.ndarray | None, list[np.ndarray]] = (
+            symmetry_future[0].result() if symmetry_future else (None, [])
+        )
+        kin = {p: c for p, c in repaired.items() if same_model[p]}
+        kin, caps = _refine_through_symmetries(
+            kin,
+            found,
             heads,
             poses,
             reference,
@@ -1014,6 +1044,7 @@ def analyze_poses(
             landmarks,
             runner,
         )
+        repaired.update(kin)
         matched = [repaired[p] for p in others]
     ref_spec = spectra[reference]
     norm = shape_dna_distance(dnas[reference], np.zeros_like(dnas[reference]))
