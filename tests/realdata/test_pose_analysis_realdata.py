@@ -428,15 +428,15 @@ def check_confidence(name: str, a: PoseAnalysis, within: np.ndarray, named: set[
 #: Fraction of the reference's vertices within 0.05·√area (true point or mirror), (mean,
 #: worst pose) floors: measured figures (see each test) less 0.02, the worst pose less 0.03.
 #: The issue's targets (mean 0.95, every pose 0.85) are met where the floor says so.
-#: Measured on the first 4 poses: cat 0.905 / 0.885 / 0.839 (pose 2 retried from 0.604),
-#: horse 0.978 / 0.959 / 0.980, centaur 0.982 / 0.866 / 0.968, victoria 0.989 / 0.860 / 0.960.
-#: Issue targets missed: the cat's mean (0.876) and worst pose, the centaur's and victoria's
-#: means (0.939, 0.936).
+#: Measured on the first 4 poses (session 9's clean-clone CI, with the descriptor maps): cat
+#: 0.905 / 0.893 / 0.839, horse 0.978 / 0.959 / 0.979, centaur 0.981 / 0.866 / 0.968, victoria
+#: 0.989 / 0.983 / 0.960. Issue targets missed: the cat's mean (0.879) and worst pose, the
+#: centaur's mean (0.939).
 TOSCA_FLOORS = {
     "cat": (0.85, 0.80),
     "horse": (0.95, 0.92),
     "centaur": (0.91, 0.83),
-    "victoria": (0.91, 0.83),
+    "victoria": (0.95, 0.93),
 }
 
 #: Poses per TOSCA family in the tests (15k–46k vertices each; all poses were measured once
@@ -496,13 +496,12 @@ def test_procedural_quadruped_correspondence_and_confidence():
 
 
 #: Procedural humanoid (5 poses, feet and nose forward, meshed anew, vertex orders shuffled),
-#: measured [0.999, 0.259, 0.866, 0.273] within 0.05·√area (mean 0.600) at confidence
-#: [0.999, 0.705, 0.965, 0.712]: the wave and the star are matched front to back (right but on
-#: the feet and the nose, so 0.90-0.94 consistent), and an equally confident rival refined
-#: through the reference's front/back near-symmetry lowers their confidence below the flag.
-#: Floors: the mean less 0.02, the two good poses less 0.03. Issue targets missed (mean 0.95,
-#: every pose 0.85); the flags are right (check_confidence).
-HUMANOID_FLOORS = (0.58, 0.83)
+#: measured [0.999, 0.977, 0.970, 0.999] within 0.05·√area (mean 0.986) at confidence
+#: [0.999, 0.927, 0.993, 0.972] (session 9's clean-clone CI). Without the descriptor maps the
+#: wave and the star were matched front to back (0.259, 0.273; right but on the feet and the
+#: nose, so 0.90-0.94 consistent). Floors: the mean less 0.02, the worst pose less 0.03;
+#: issue 11's targets (mean 0.95, every pose 0.85) are met.
+HUMANOID_FLOORS = (0.96, 0.94)
 
 
 def test_procedural_humanoid_correspondence_and_confidence():
@@ -527,7 +526,7 @@ def test_procedural_humanoid_correspondence_and_confidence():
         f"confidence {np.round(a.map_confidence[1:], 3)}"
     )
     assert within.mean() >= HUMANOID_FLOORS[0]
-    assert np.sort(within)[-2] >= HUMANOID_FLOORS[1]  # the two poses not matched front to back
+    assert within.min() >= HUMANOID_FLOORS[1]
     check_confidence("procedural humanoid", a, within, named)
 
 
