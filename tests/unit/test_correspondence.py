@@ -261,3 +261,35 @@ def test_descriptor_map_checks_its_size(humanoid_star):
     for k in (1, 62):
         with pytest.raises(ValueError, match=r"k: the functional map needs 2 to 61 eigenpairs"):
             descriptor_functional_map(*spectra, *meshes, k=k)
+
+
+#: Measured on the quadruped pair (3.6k vertices, aligned by the true map's functional map):
+#: with every fourth pose vertex as the coarse level, 0.94 of the hits are the exact search's,
+#: and the mean distance is 0.6% longer.
+SUBSAMPLE_EXACT = 0.9
+
+
+def test_two_level_search_is_exact_on_the_whole_sample_and_close_on_a_subsample(quadruped_pair):
+    from spectralpose.pose.correspondence import _local_candidates, two_level_nearest
+    from spectralpose.spectral.embedding import unit_area_basis
+
+    meshes, spectra, truth = quadruped_pair
+    a = unit_area_basis(spectra[0], 30)
+    b = unit_area_basis(spectra[1], 30)
+    w = spectra[0].mass / spectra[0].area
+    b = b @ (a.T @ (w[:, None] * b[truth])).T  # aligned by the true map's functional map
+    local = _local_candidates(meshes[1].vertices)
+    assert local.shape == (meshes[1].n_vertices, 32)
+    assert np.array_equal(local[:, 0], np.arange(meshes[1].n_vertices))  # itself first
+    exact, d_exact = nearest_neighbors(a, b)
+    every = two_level_nearest(a, b, np.arange(len(b)), local)
+    assert np.array_equal(every, exact)  # the coarse level was the exact search
+    # a quarter of the pose as the coarse level, then the guess: nearly always the exact hit
+    coarse = np.arange(0, len(b), 4)
+    sub = two_level_nearest(a, b, coarse, local)
+    d_sub = np.linalg.norm(a - b[sub], axis=1)
+    assert np.all(d_sub >= d_exact * (1 - NN_DISTANCE_RTOL))
+    assert np.mean(d_sub <= d_exact * (1 + NN_DISTANCE_RTOL)) > SUBSAMPLE_EXACT
+    assert d_sub.mean() < 1.02 * d_exact.mean()
+    again = two_level_nearest(a, b, coarse, local, sub)
+    assert np.all(np.linalg.norm(a - b[again], axis=1) <= d_sub * (1 + NN_DISTANCE_RTOL))

@@ -49,6 +49,7 @@ __all__ = [
     "nearest_neighbors",
     "refine_correspondence",
     "spectral_correspondence",
+    "two_level_nearest",
     "wave_kernel_signature",
 ]
 
@@ -96,6 +97,58 @@ def nearest_neighbors(
         idx[s : s + chunk] = np.argmax(qa[s : s + chunk] @ pa, axis=1)
     dist = np.linalg.norm(q - p[idx], axis=1)
     return idx, dist
+
+
+#: Candidates per coarse hit (and per guess) of :func:`two_level_nearest`: a pose vertex's
+#: this-many nearest pose vertices (3-D, itself first). Measured on one map each of TOSCA
+#: victoria (0 → 2, 45k vertices) and cat (0 → 2, 28k), against the exact search: matched
+#: within 0.05·√area 0.861 → 0.865, 0.605 → 0.604 at 32 (16 and 64 the same within 0.001),
+#: the map's time 13.7 → 5.2 s and 7.8 → 3.8 s (64: 8.6 s, 5.9 s).
+LOCAL_CANDIDATES = 32
+
+#: Query rows per block of :func:`two_level_nearest`'s candidate search.
+LOCAL_CHUNK = 2048
+
+
+def two_level_nearest(
+    queries: np.ndarray,
+    points: np.ndarray,
+    coarse: np.ndarray,
+    local: np.ndarray,
+    guess: np.ndarray | None = None,
+) -> np.ndarray:
+    """Nearest neighbour of every query row among ``points`` rows, searched in two levels.
+
+    First among the ``coarse`` rows only (a vertex sample: :func:`nearest_neighbors`), then
+    among the ``local`` candidates (``local[v]``: the vertices near vertex ``v``, itself
+    first) of the coarse hit and of ``guess`` (a previous match per query, optional). When
+    ``coarse`` holds every row the coarse hit is returned (the exact search); otherwise it
+    misses a nearer point only when that lies farther (in 3-D) from both the nearest sample
+    and the guess than the local neighbourhood reaches. The cost is
+    ``O(q·(|coarse| + 2·K)·d)`` instead of ``O(q·n·d)`` (see :data:`LOCAL_CANDIDATES` for the
+    measured accuracy and time). Returns the (q,) int64 indices.
+    """
+    hit = coarse[nearest_neighbors(queries, points[coarse])[0]]
+    if len(coarse) == len(points):
+        return hit  # the coarse level was the exact search
+    cand = local[hit] if guess is None else np.concatenate([local[hit], local[guess]], axis=1)
+    q32 = np.asarray(queries, dtype=np.float32)
+    p32 = np.asarray(points, dtype=np.float32)
+    half_norm = 0.5 * np.einsum("ij,ij->i", p32, p32)
+    idx = np.empty(len(q32), dtype=np.int64)
+    for s in range(0, len(q32), LOCAL_CHUNK):
+        c = cand[s : s + LOCAL_CHUNK]
+        # argmin ‖p − q‖² = argmin ½‖p‖² − p·q
+        score = half_norm[c] - np.einsum("qkd,qd->qk", p32[c], q32[s : s + LOCAL_CHUNK])
+        idx[s : s + LOCAL_CHUNK] = c[np.arange(len(c)), np.argmin(score, axis=1)]
+    return idx
+
+
+def _local_candidates(points: np.ndarray, k: int = LOCAL_CANDIDATES) -> np.ndarray:
+    """Each point's ``k`` nearest points (3-D k-d tree, itself first): (n, min(k, n)) int64."""
+    k = min(int(k), len(points))
+    _, nb = cKDTree(points).query(points, k=k)
+    return np.asarray(nb, dtype=np.int64).reshape(len(points), k)
 
 
 @dataclass(frozen=True)
@@ -706,14 +759,22 @@ def _refine(
     match = _zoomout(a2, b2, w2, init, ks)[0] if ks else init
     c = a2[:, :k_final].T @ (w2[:, None] * b2[match, :k_final])
 
-    # 3. full resolution, the chosen schedule only
+    # 3. full resolution, the chosen schedule only: each pass searches the pose's refinement
+    #    samples, then the vertices near the sample found and near the previous pass's match
+    #    (two_level_nearest; exact when the sample is the whole pose)
     k_final = c.shape[0]
     a, b = phi_r[:, :k_final], phi_p[:, :k_final]
     w_full = reference.mass / reference.area
-    full, dist = nearest_neighbors(a, b @ c.T)
+    local = (
+        _local_candidates(pose_mesh.vertices if pose_mesh is not None else phi_p[:, 1:4])
+        if len(p2) < len(phi_p)
+        else np.empty((0, 0), dtype=np.int64)  # the sample is the whole pose: exact search
+    )
+    full = two_level_nearest(a, b @ c.T, p2, local)
     for _ in range(full_iterations):
         c = a.T @ (w_full[:, None] * b[full])
-        full, dist = nearest_neighbors(a, b @ c.T)
+        full = two_level_nearest(a, b @ c.T, p2, local, full)
+    dist = np.linalg.norm(a - b[full] @ c.T, axis=1)
     score = np.nan
     if reference_mesh is not None and pose_mesh is not None:
         score = map_distortion(reference_mesh, pose_mesh, full)
