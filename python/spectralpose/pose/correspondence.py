@@ -106,6 +106,13 @@ def nearest_neighbors(
 #: the map's time 13.7 → 5.2 s and 7.8 → 3.8 s (64: 8.6 s, 5.9 s).
 LOCAL_CANDIDATES = 32
 
+#: The full-resolution passes search in two levels (:func:`two_level_nearest`) on a pose of
+#: at least this many times the refinement samples' vertices, where it at least halves their
+#: cost; below, exactly. (Measured on the Sumner cat, 7.2k vertices: two levels moved its
+#: maps by at most 0.001 matched, but its leave-one-pose-out rig error from 1.42% to 1.57%
+#: of the diagonal; the exact search costs little more there.)
+TWO_LEVEL_FROM = 2
+
 #: Query rows per block of :func:`two_level_nearest`'s candidate search.
 LOCAL_CHUNK = 2048
 
@@ -759,22 +766,25 @@ def _refine(
     match = _zoomout(a2, b2, w2, init, ks)[0] if ks else init
     c = a2[:, :k_final].T @ (w2[:, None] * b2[match, :k_final])
 
-    # 3. full resolution, the chosen schedule only: each pass searches the pose's refinement
-    #    samples, then the vertices near the sample found and near the previous pass's match
-    #    (two_level_nearest; exact when the sample is the whole pose)
+    # 3. full resolution, the chosen schedule only: on a pose of TWO_LEVEL_FROM times the
+    #    refinement samples or more, each pass searches the pose's samples, then the vertices
+    #    near the sample found and near the previous pass's match (two_level_nearest);
+    #    otherwise every vertex (exact)
     k_final = c.shape[0]
     a, b = phi_r[:, :k_final], phi_p[:, :k_final]
     w_full = reference.mass / reference.area
-    local = (
-        _local_candidates(pose_mesh.vertices if pose_mesh is not None else phi_p[:, 1:4])
-        if len(p2) < len(phi_p)
-        else np.empty((0, 0), dtype=np.int64)  # the sample is the whole pose: exact search
-    )
-    full = two_level_nearest(a, b @ c.T, p2, local)
+    if len(phi_p) >= TWO_LEVEL_FROM * len(p2):
+        local = _local_candidates(pose_mesh.vertices if pose_mesh is not None else phi_p[:, 1:4])
+        coarse = p2
+    else:  # the exact search (coarse = every vertex)
+        local, coarse = np.empty((0, 0), dtype=np.int64), np.arange(len(phi_p))
+    bc = b @ c.T
+    full = two_level_nearest(a, bc, coarse, local)
     for _ in range(full_iterations):
         c = a.T @ (w_full[:, None] * b[full])
-        full = two_level_nearest(a, b @ c.T, p2, local, full)
-    dist = np.linalg.norm(a - b[full] @ c.T, axis=1)
+        bc = b @ c.T
+        full = two_level_nearest(a, bc, coarse, local, full)
+    dist = np.linalg.norm(a - bc[full], axis=1)
     score = np.nan
     if reference_mesh is not None and pose_mesh is not None:
         score = map_distortion(reference_mesh, pose_mesh, full)
