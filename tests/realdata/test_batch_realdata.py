@@ -82,6 +82,12 @@ def shrec_folder(tmp_path_factory) -> Path:
 #: their results must equal the full reference run's byte for byte.
 SUBSET = ("octopus", "hand", "plier")
 
+#: The classes of the --jobs 1 and Dask comparisons: two of the subset's (the octopus class,
+#: with two poses of other models by Shape-DNA, costs as much as the other two together since
+#: the descriptor maps and near-symmetries; the reference run and the kill-and-resume test
+#: keep it). Executor independence is the same claim on any class.
+PAIR = ("hand", "plier")
+
 
 @pytest.fixture(scope="module")
 def shrec_subset(shrec_folder, tmp_path_factory) -> Path:
@@ -94,6 +100,18 @@ def shrec_subset(shrec_folder, tmp_path_factory) -> Path:
         if 121 <= n <= 140 or 181 <= n <= 220 or f.name == BAD_ALONE:
             (off / f.name).symlink_to(f.resolve())
     (off.parent / "seg").symlink_to((shrec_folder.parent / "seg").resolve())
+    return off
+
+
+@pytest.fixture(scope="module")
+def shrec_pair(shrec_subset, tmp_path_factory) -> Path:
+    """The files of :data:`PAIR` (181-200 hand, 201-220 plier) and the one-bad-file class."""
+    off = tmp_path_factory.mktemp("shrec07_pair") / "off"
+    off.mkdir()
+    for f in sorted(shrec_subset.glob("*.off")):
+        if not 121 <= int(f.stem) <= 140:  # all but the octopus class
+            (off / f.name).symlink_to(f.resolve())
+    (off.parent / "seg").symlink_to((shrec_subset.parent / "seg").resolve())
     return off
 
 
@@ -183,23 +201,23 @@ def test_shrec07_batch_items_bad_files_and_ground_truth(reference_run):
         assert (out / ref).is_file(), ref
 
 
-def test_shrec07_jobs1_same_results(shrec_subset, reference_run, tmp_path):
+def test_shrec07_jobs1_same_results(shrec_pair, reference_run, tmp_path):
     _, ref = reference_run
     out = tmp_path / "jobs1"
-    proc = run_cli("batch", str(shrec_subset), "-o", str(out), "--jobs", "1", *ARGS)
+    proc = run_cli("batch", str(shrec_pair), "-o", str(out), "--jobs", "1", *ARGS)
     assert proc.returncode == 1, proc.stderr  # the class made of one bad file fails
-    assert set(records(out)) == {*SUBSET, "fourleg"}
-    report_throughput("--jobs 1 (3 classes)", out)
-    assert_same_results(ref, out, SUBSET)
+    assert set(records(out)) == {*PAIR, "fourleg"}
+    report_throughput("--jobs 1 (2 classes)", out)
+    assert_same_results(ref, out, PAIR)
 
 
-def test_shrec07_dask_localcluster_same_results(shrec_subset, reference_run, tmp_path):
+def test_shrec07_dask_localcluster_same_results(shrec_pair, reference_run, tmp_path):
     pytest.importorskip("distributed")
     _, ref = reference_run
     out = tmp_path / "dask"
     proc = run_cli(
         "batch",
-        str(shrec_subset),
+        str(shrec_pair),
         "-o",
         str(out),
         "--scheduler",
@@ -209,9 +227,9 @@ def test_shrec07_dask_localcluster_same_results(shrec_subset, reference_run, tmp
         *ARGS,
     )
     assert proc.returncode == 1, proc.stderr
-    assert set(records(out)) == {*SUBSET, "fourleg"}
-    report_throughput("--scheduler dask-local (2 workers, 3 classes)", out)
-    assert_same_results(ref, out, SUBSET)
+    assert set(records(out)) == {*PAIR, "fourleg"}
+    report_throughput("--scheduler dask-local (2 workers, 2 classes)", out)
+    assert_same_results(ref, out, PAIR)
 
 
 def test_shrec07_kill9_and_resume(shrec_subset, reference_run, tmp_path):
