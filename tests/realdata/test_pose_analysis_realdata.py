@@ -428,14 +428,15 @@ def check_confidence(name: str, a: PoseAnalysis, within: np.ndarray, named: set[
 #: Fraction of the reference's vertices within 0.05·√area (true point or mirror), (mean,
 #: worst pose) floors: measured figures (see each test) less 0.02, the worst pose less 0.03.
 #: The issue's targets (mean 0.95, every pose 0.85) are met where the floor says so.
-#: Measured on the first 4 poses (session 10, with the descriptor maps and the two-level
-#: full-resolution search): cat 0.905 / 0.886 / 0.837, horse 0.978 / 0.959 / 0.981, centaur
-#: 0.981 / 0.864 / 0.969, victoria 0.990 / 0.983 / 0.968. Issue targets missed: the cat's mean
-#: (0.876) and worst pose, the centaur's mean (0.938).
+#: Measured on the first 4 poses (session 11: the descriptor maps, the two-level
+#: full-resolution search, the confidence counting vertices): cat 0.905 / 0.886 / 0.837, horse
+#: 0.978 / 0.959 / 0.981, centaur 0.981 / 0.987 / 0.969 (its pose 2 was 0.864 while the
+#: confidence counted area: the descriptor map did not clear the route margin), victoria
+#: 0.990 / 0.983 / 0.968. Issue targets missed: the cat's mean (0.876) and worst pose.
 TOSCA_FLOORS = {
     "cat": (0.85, 0.80),
     "horse": (0.95, 0.92),
-    "centaur": (0.91, 0.83),
+    "centaur": (0.95, 0.93),
     "victoria": (0.95, 0.93),
 }
 

@@ -350,7 +350,8 @@ class GeodesicLandmarks:
     nearest : (min(s, NEAR_LANDMARKS), n) int64 ndarray
         The landmarks nearest to each vertex (rows of ``distances``), nearest first.
     weights : (n,) float64 ndarray
-        Each vertex's share of the area (a third of its faces'), summing to 1.
+        Each vertex's weight in :func:`map_confidence`, summing to 1: ``1/n`` each, as the
+        accuracy figures it estimates count vertices.
     """
 
     sources: np.ndarray
@@ -390,10 +391,17 @@ def geodesic_landmarks(mesh: Mesh, n: int = LANDMARKS) -> GeodesicLandmarks:
         sources.append(int(np.argmax(np.where(np.isfinite(nearest), nearest, -1.0))))
     distances = np.array(rows) / np.sqrt(mesh.area)
     nearest = np.argsort(distances, axis=0)[: min(NEAR_LANDMARKS, n)]
-    area = np.bincount(mesh.faces.reshape(-1), np.repeat(mesh.face_areas / 3, 3), mesh.n_vertices)
-    return GeodesicLandmarks(
-        np.array(sources, dtype=np.int64), distances, nearest, area / area.sum()
-    )
+    # map_confidence counts each reference vertex once, as the accuracy figures it
+    # estimates do (the fraction of the vertices matched within 0.05·√area). It counted area
+    # before (a third of each vertex's faces'); on a mesh denser where it is hard to match the
+    # two differ: TOSCA cat pose 3's sign-search map has 0.837 of its vertices but 0.903 of its
+    # area matched (its wrong part, a hind foot, is meshed 1.7× denser than the cat's mean), and
+    # scored 0.962. Measured over the sign-search and descriptor maps of TOSCA cat, centaur and
+    # horse (30 maps): mean absolute difference from the fraction matched 0.062 (area) → 0.049
+    # (vertices), correlation 0.54 → 0.57; centaur pose 2's two maps (0.864 and 0.987 matched)
+    # scored 0.985 / 0.999 by area, 0.910 / 0.999 by vertices.
+    weights = np.full(mesh.n_vertices, 1.0 / mesh.n_vertices)
+    return GeodesicLandmarks(np.array(sources, dtype=np.int64), distances, nearest, weights)
 
 
 def map_confidence(
@@ -404,7 +412,7 @@ def map_confidence(
 ) -> float:
     """How far a point map can be trusted, from 0 (wrong) to 1, without any ground truth.
 
-    The area fraction of reference vertices whose geodesic distances to most of the
+    The fraction of reference vertices whose geodesic distances to most of the
     reference's landmarks (:func:`geodesic_landmarks`), and to most of their
     :data:`NEAR_LANDMARKS` nearest ones, the map preserves (within
     ``max(CONSISTENT_ABS·√area, CONSISTENT_REL·distance)``, measured in the pose from the
