@@ -139,6 +139,32 @@ def test_near_symmetries_of_the_humanoid_are_distinct_self_maps():
     assert min(map_confidence(human, human, s, lm) for s in syms) >= NEAR_SYMMETRY_CONFIDENCE
 
 
+def test_the_near_symmetry_search_gives_the_intrinsic_symmetrys_self_map():
+    """The analysis takes the intrinsic symmetry's spectral candidate from the near-symmetry
+    search instead of computing it again: the search's first self-map is that very map (the
+    same sign search and refinement; more starts only add the next patterns), also from the
+    truncated spectrum the workers read."""
+    from spectralpose import laplace_spectrum
+    from spectralpose.pose.correspondence import (
+        _near_symmetries,
+        _scored_symmetry,
+        geodesic_landmarks,
+        spectral_correspondence,
+    )
+    from spectralpose.samples import figure_poses
+
+    human = figure_poses(1, kind="humanoid", seed=0)[0].mesh
+    full = laplace_spectrum(human, 80)
+    lm = geodesic_landmarks(human)
+    first = _near_symmetries(full.truncated(full.n_zero + 61), human, lm)[2]
+    alone = spectral_correspondence(
+        full, full, reference_mesh=human, pose_mesh=human, exclude_identity=True
+    ).match
+    np.testing.assert_array_equal(first, alone)
+    sym, conf = _scored_symmetry(full, human, lm, first)
+    assert sym is not None and conf >= 0.9  # the humanoid's left/right symmetry, found
+
+
 def test_disagreement_counts_a_mirror_image_as_agreeing(quadruped_pair):
     """The ambiguity test compares maps as the accuracy figures do: a map and its mirror image
     agree; a map and one with a limb scrambled disagree on about that limb."""

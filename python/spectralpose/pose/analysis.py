@@ -649,7 +649,7 @@ def _pool_worker_init(workers: int) -> None:
 
 def _near_symmetries(
     spectrum: Spectrum, mesh: Mesh, landmarks: GeodesicLandmarks
-) -> tuple[np.ndarray | None, list[np.ndarray]]:
+) -> tuple[np.ndarray | None, list[np.ndarray], np.ndarray]:
     with threadpool_limits(1):
         return _near_symmetry_maps(spectrum, mesh, landmarks)
 
@@ -691,7 +691,7 @@ def _refined_from(
 
 def _refine_through_symmetries(
     matched: dict[int, Correspondence],
-    found: tuple[np.ndarray | None, list[np.ndarray]],
+    found: tuple[np.ndarray | None, list[np.ndarray], np.ndarray | None],
     spectra: list[Spectrum],
     poses: list[Mesh],
     reference: int,
@@ -722,7 +722,7 @@ def _refine_through_symmetries(
     confidence is lowered to ``1 − D/2`` (measured on the humanoid: its front-to-back maps,
     0.26–0.27 matched at 0.90–0.94, against refined rivals matched on 0.85 at 0.84–0.87).
     """
-    lr, symmetries = found
+    lr, symmetries, _ = found
     caps: dict[int, float] = {}
     if not symmetries:
         return matched, caps
@@ -972,7 +972,7 @@ def analyze_poses(
                 if _has_degenerate_pair(heads[reference], RETRY_D_INIT):
                     # a continuous symmetry (a tube): every turn is as right, none to search
                     done: Future = Future()
-                    done.set_result((None, []))
+                    done.set_result((None, [], None))
                     symmetry_future.append(done)
                 else:
                     symmetry_future.append(
@@ -1030,8 +1030,8 @@ def analyze_poses(
             landmarks,
             runner,
         )
-        found: tuple[np.ndarray | None, list[np.ndarray]] = (
-            symmetry_future[0].result() if symmetry_future else (None, [])
+        found: tuple[np.ndarray | None, list[np.ndarray], np.ndarray | None] = (
+            symmetry_future[0].result() if symmetry_future else (None, [], None)
         )
         kin = {p: c for p, c in repaired.items() if same_model[p]}
         kin, caps = _refine_through_symmetries(
@@ -1074,8 +1074,8 @@ def analyze_poses(
         orientation[p] = map_orientation(poses[reference], poses[p], correspondence[p])
     mirrored = [p for p in others if orientation[p] < MIRRORED_BELOW]
     if mirrored:
-        with threadpool_limits(1):
-            sym, sym_conf = _scored_symmetry(ref_spec, poses[reference], landmarks)
+        with threadpool_limits(1):  # the near-symmetry search's first self-map, when it ran
+            sym, sym_conf = _scored_symmetry(ref_spec, poses[reference], landmarks, found[2])
         if sym is not None:
             for p in mirrored:
                 composed = correspondence[p][sym]

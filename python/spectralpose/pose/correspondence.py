@@ -494,9 +494,14 @@ def intrinsic_symmetry(
 
 
 def _scored_symmetry(
-    spectrum: Spectrum, mesh: Mesh, landmarks: GeodesicLandmarks | None = None
+    spectrum: Spectrum,
+    mesh: Mesh,
+    landmarks: GeodesicLandmarks | None = None,
+    self_map: np.ndarray | None = None,
 ) -> tuple[np.ndarray | None, float]:
-    """:func:`intrinsic_symmetry` and its :func:`map_confidence` (NaN with no symmetry)."""
+    """:func:`intrinsic_symmetry` and its :func:`map_confidence` (NaN with no symmetry).
+    ``self_map``: the spectral candidate when it is already known (the first of
+    :func:`_near_symmetries`' self-maps is the same map), so it is not computed again."""
     lm = landmarks if landmarks is not None else geodesic_landmarks(mesh)
     best: tuple[float, np.ndarray] | None = None
     plane = mirror_symmetry(mesh)
@@ -506,9 +511,11 @@ def _scored_symmetry(
             return plane, conf
         if conf >= SYMMETRY_CONFIDENCE:
             best = (conf + 0.01, plane)  # the plane wins a tie within 0.01
-    spectral = spectral_correspondence(
-        spectrum, spectrum, reference_mesh=mesh, pose_mesh=mesh, exclude_identity=True
-    ).match
+    spectral = self_map
+    if spectral is None:
+        spectral = spectral_correspondence(
+            spectrum, spectrum, reference_mesh=mesh, pose_mesh=mesh, exclude_identity=True
+        ).match
     if map_orientation(mesh, mesh, spectral) < 0:
         conf = map_confidence(mesh, mesh, spectral, lm)
         if conf >= SYMMETRY_CONFIDENCE and (best is None or conf > best[0]):
@@ -880,8 +887,11 @@ def near_symmetries(
 
 def _near_symmetries(
     spectrum: Spectrum, mesh: Mesh, landmarks: GeodesicLandmarks | None = None
-) -> tuple[np.ndarray | None, list[np.ndarray]]:
-    """:func:`near_symmetries` and the left/right symmetry among them (None if none)."""
+) -> tuple[np.ndarray | None, list[np.ndarray], np.ndarray]:
+    """:func:`near_symmetries`, the left/right symmetry among them (None if none), and the
+    first self-map (the best sign pattern's): the spectral candidate of
+    :func:`intrinsic_symmetry`, the same map as ``spectral_correspondence(spectrum, spectrum,
+    ..., exclude_identity=True)`` computes (``starts`` only adds the next patterns)."""
     lm = landmarks if landmarks is not None else geodesic_landmarks(mesh)
     candidates = _correspondence_candidates(
         spectrum, spectrum, mesh, mesh, DEFAULT_SCHEDULES, 4, 5000, 1000, 2, 0.1, True,
@@ -900,9 +910,10 @@ def _near_symmetries(
     for _, _, m in scored:  # several sign patterns may refine to one self-map, or to the identity
         if not any(maps_agree(mesh, m, k) for k in (*kept, identity)):
             kept.append(m)
+    first = candidates[0].match
     if len(kept) <= 1 and lr is not None:
-        return lr, []  # left/right only: a map composed with it is only its mirror image
-    return lr, kept
+        return lr, [], first  # left/right only: a map composed with it is only its mirror image
+    return lr, kept, first
 
 
 def maps_agree(mesh: Mesh, a: np.ndarray, b: np.ndarray) -> bool:
