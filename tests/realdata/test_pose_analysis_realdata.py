@@ -429,12 +429,14 @@ def check_confidence(name: str, a: PoseAnalysis, within: np.ndarray, named: set[
 #: worst pose) floors: measured figures (see each test) less 0.02, the worst pose less 0.03.
 #: The issue's targets (mean 0.95, every pose 0.85) are met where the floor says so.
 #: Measured on the first 4 poses (session 11: the descriptor maps, the two-level
-#: full-resolution search, the confidence counting vertices): cat 0.905 / 0.886 / 0.837, horse
+#: full-resolution search, the confidence counting vertices, near-ties of confidence decided
+#: by the descriptor error): cat 0.905 / 0.886 / 0.899 (pose 3 was 0.837 before the
+#: descriptor error: a hind paw on another leg, which the confidence did not see), horse
 #: 0.978 / 0.959 / 0.981, centaur 0.981 / 0.987 / 0.969 (its pose 2 was 0.864 while the
-#: confidence counted area: the descriptor map did not clear the route margin), victoria
-#: 0.990 / 0.983 / 0.968. Issue targets missed: the cat's mean (0.876) and worst pose.
+#: confidence counted area), victoria 0.990 / 0.983 / 0.968. Issue target missed: the cat's
+#: mean (0.897).
 TOSCA_FLOORS = {
-    "cat": (0.85, 0.80),
+    "cat": (0.87, 0.85),
     "horse": (0.95, 0.92),
     "centaur": (0.95, 0.93),
     "victoria": (0.95, 0.93),
@@ -465,8 +467,9 @@ def test_tosca_correspondence_and_confidence(name):
     check_confidence(f"tosca {name}", a, within, named)
 
 
-#: Procedural quadruped (5 poses meshed anew, vertex orders shuffled), measured 0.986 mean,
-#: 0.970 worst pose.
+#: Procedural quadruped (5 poses meshed anew, vertex orders shuffled), measured 0.984 mean,
+#: 0.961 worst pose (session 11; 0.986 / 0.970 before the descriptor error decided near-ties
+#: of confidence: pose 3 keeps another map).
 PROCEDURAL_FLOORS = (0.96, 0.94)
 
 

@@ -165,6 +165,45 @@ def test_the_near_symmetry_search_gives_the_intrinsic_symmetrys_self_map():
     assert sym is not None and conf >= 0.9  # the humanoid's left/right symmetry, found
 
 
+def test_descriptor_error_ranks_the_true_map_first(quadruped_pair):
+    """Wave-kernel signatures carried by the true map barely change; a leg's worth of matches
+    scrambled changes them, and the mirror image, an isometry, is nearly as good as the map
+    itself (measured: true 0.057, mirror 0.063, the mirror being a reflection of the mesh's
+    vertices, scrambled 0.089)."""
+    from spectralpose.pose.correspondence import descriptor_error
+
+    meshes, spectra, truth = quadruped_pair
+    x = meshes[0].vertices
+    rng = np.random.default_rng(1)
+    ball = np.argsort(np.linalg.norm(x - x[rng.integers(len(x))], axis=1))
+    ball = ball[: int(0.15 * len(x))]
+    broken = truth.copy()
+    broken[ball] = truth[rng.permutation(ball)]
+    lr = nearest_neighbors(x * [1.0, -1.0, 1.0], x)[0]
+    e_true = descriptor_error(*spectra, truth)
+    e_broken = descriptor_error(*spectra, broken)
+    e_mirror = descriptor_error(*spectra, truth[lr])
+    assert 0.0 <= e_true < 0.8 * e_broken
+    assert abs(e_mirror - e_true) < 0.2 * e_true and e_mirror < 0.8 * e_broken
+    assert descriptor_error(spectra[0], spectra[0], np.arange(len(x))) == 0.0
+
+
+def test_preferred_map_by_confidence_then_descriptors():
+    """Confidences at least the confidence's own error apart rank two maps; closer, the
+    lower descriptor error wins, whichever map came first."""
+    from dataclasses import replace
+
+    from spectralpose.pose.analysis import AMBIGUITY_MARGIN, _preferred
+    from spectralpose.pose.correspondence import Correspondence
+
+    base = Correspondence(np.zeros(3, dtype=np.int64), np.eye(2), np.ones(1), 0.0)
+    a = replace(base, confidence=0.9, descriptor_error=0.2)
+    b = replace(base, confidence=0.9 - AMBIGUITY_MARGIN / 2, descriptor_error=0.1)
+    assert _preferred(a, b) is b and _preferred(b, a) is b
+    c = replace(b, confidence=0.9 - 1.5 * AMBIGUITY_MARGIN)
+    assert _preferred(a, c) is a and _preferred(c, a) is a
+
+
 def test_disagreement_counts_a_mirror_image_as_agreeing(quadruped_pair):
     """The ambiguity test compares maps as the accuracy figures do: a map and its mirror image
     agree; a map and one with a limb scrambled disagree on about that limb."""

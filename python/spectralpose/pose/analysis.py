@@ -30,6 +30,7 @@ from .correspondence import (
     GeodesicLandmarks,
     _scored_symmetry,
     descriptor_correspondence,
+    descriptor_error,
     geodesic_landmarks,
     map_confidence,
     map_orientation,
@@ -437,11 +438,11 @@ def _match(
     descriptors: bool = False,
 ) -> Correspondence:
     """One pose's map; a retry rotates the pose's near-degenerate ``pairs`` by ``angles``.
-    With ``landmarks`` (the reference's) the map's confidence is computed too; with
-    ``descriptors`` (and ``landmarks``) the descriptor-initialised map
-    (:func:`~spectralpose.correspondence.descriptor_correspondence`) is computed too and kept
-    when it is the more confident (:func:`_more_confident`): not computed when the sign
-    search's map is confident enough that it could not win."""
+    With ``landmarks`` (the reference's) the map's confidence and descriptor error are
+    computed too; with ``descriptors`` (and ``landmarks``) the descriptor-initialised map
+    (:func:`~spectralpose.correspondence.descriptor_correspondence`) is computed too and the
+    preferred of the two kept (:func:`_preferred`): not computed when the sign search's map
+    scores :data:`DESCRIPTORS_BELOW` or more."""
     with threadpool_limits(1):
         c = spectral_correspondence(
             reference,
@@ -452,28 +453,71 @@ def _match(
             d_init=d_init,
         )
         if landmarks is not None:
-            c = replace(c, confidence=map_confidence(ref_mesh, pose_mesh, c.match, landmarks))
-            # the descriptor map replaces this one only above its confidence + ROUTE_MARGIN,
-            # and no confidence exceeds 1: at 1 - ROUTE_MARGIN or more it cannot win
-            if descriptors and c.confidence < 1.0 - ROUTE_MARGIN:
+            c = _scored(c, reference, pose, ref_mesh, pose_mesh, landmarks)
+            if descriptors and c.confidence < DESCRIPTORS_BELOW:
                 d = descriptor_correspondence(
                     reference, pose, reference_mesh=ref_mesh, pose_mesh=pose_mesh,
                     schedules=schedules,
                 )  # fmt: skip
-                d = replace(d, confidence=map_confidence(ref_mesh, pose_mesh, d.match, landmarks))
-                c = _more_confident(c, d)
+                c = _preferred(c, _scored(d, reference, pose, ref_mesh, pose_mesh, landmarks))
     return c
 
 
-def _more_confident(sign: Correspondence, descr: Correspondence) -> Correspondence:
-    """The descriptor-initialised map replaces the sign search's only when it is more confident
-    by :data:`ROUTE_MARGIN`, the margin every other alternative map (a route through another
-    pose, a refinement through a near-symmetry) must clear: the later repairs then start from
-    the map they were measured with. (Measured with any higher confidence winning: the
-    procedural quadruped's pose 3 kept a descriptor map at 0.942, 0.011 above the sign
-    search's, and a near-symmetry's rival at 0.948 no longer cleared the margin: 0.961
-    matched instead of 0.970.)"""
-    return descr if descr.confidence > sign.confidence + ROUTE_MARGIN else sign
+#: The descriptor map is computed for a pose whose sign-search map scores below this (a cost
+#: cut: on the 11 Sumner horse poses 8 of 10 maps score above and skip it, ~2.5 s each). A
+#: map scoring this high has at most ~2% of its vertices out of place, or is near-isometric
+#: and wrong (a body matched front to back), which neither map's confidence sees.
+DESCRIPTORS_BELOW = 0.98
+
+
+def _scored(
+    c: Correspondence,
+    reference: Spectrum,
+    pose: Spectrum,
+    ref_mesh: Mesh,
+    pose_mesh: Mesh,
+    landmarks: GeodesicLandmarks,
+) -> Correspondence:
+    """The map with its confidence and its descriptor error."""
+    return replace(
+        c,
+        confidence=map_confidence(ref_mesh, pose_mesh, c.match, landmarks),
+        descriptor_error=descriptor_error(reference, pose, c.match),
+    )
+
+
+def _preferred(current: Correspondence, other: Correspondence) -> Correspondence:
+    """Of two maps of one pose, the more confident when their confidences lie at least
+    :data:`AMBIGUITY_MARGIN` apart (the confidence's own error); closer, the confidence cannot
+    rank them and the lower descriptor error
+    (:func:`~spectralpose.correspondence.descriptor_error`) wins, by at least
+    :data:`DESCRIPTOR_MARGIN` (the current map stays on a near-tie): wave-kernel signatures see
+    the local shape a vertex lands on, which the confidence's geodesic distances miss (a paw
+    on the wrong leg, a body front to back).
+
+    Measured on the sign-search and descriptor maps of 27 poses (TOSCA cat, centaur, horse,
+    the procedural humanoid and the random-pose humanoid and quadruped stand-ins; within
+    0.05·√area): where the two maps' accuracies differ by more than 0.02, the lower
+    descriptor error was the more accurate map's in 16 of 18 (17 with the margin: TOSCA cat
+    pose 1's maps lie 0.7% apart), the higher confidence in 12
+    (TOSCA cat pose 3: 0.837 matched at confidence 0.908 against 0.899 at 0.877; the
+    humanoid's wave matched front to back, 0.26 at 0.89, against 0.86 at 0.88). Before, the
+    descriptor map had to be more confident by ``ROUTE_MARGIN``."""
+    gap = other.confidence - current.confidence
+    if abs(gap) >= AMBIGUITY_MARGIN:
+        return other if gap > 0 else current
+    better = other.descriptor_error < (1.0 - DESCRIPTOR_MARGIN) * current.descriptor_error
+    return other if better else current
+
+
+#: The other map must carry the descriptors better by this fraction of the current map's
+#: descriptor error to replace it (the relative counterpart of ``ROUTE_MARGIN``, the bar every
+#: alternative map clears). Measured: the Sumner cat's near-ties (pose 1: 0.1527 against
+#: 0.1524, 0.935 and 0.929 matched; pose 3: 1.5% apart, 0.973 and 0.982) then keep the sign
+#: search's map; every decision listed in :func:`_preferred` that was right stays right. With
+#: no margin the rig built from 8 of the Sumner cat's poses fitted its held-out pose 1 at 1.57%
+#: of the diagonal instead of 1.42% (issue 12's bound: 1.5%).
+DESCRIPTOR_MARGIN = 0.02
 
 
 def _routed_match(
@@ -564,9 +608,13 @@ def _retry_failed_maps(
 
     The sign search fails when a pose mixes two eigenfunctions with close eigenvalues by a
     rotation that is not a quarter turn (measured: Sumner's cat-04). The retry searches one
-    more eigenfunction and rotations of near-degenerate pairs; the lowest-distortion map wins.
-    On a rotationally symmetric reference (:func:`_has_degenerate_pair`) the median itself is
-    unreliable (CraGL's cube: every pose's map partly wrong), so every pose is retried.
+    more eigenfunction and rotations of near-degenerate pairs; a retried map replaces the
+    map when it is preferred (:func:`_preferred`, as the first maps were chosen: the lowest
+    distortion would undo that choice on TOSCA cat pose 3, whose retried sign-search maps,
+    0.837 matched, distort 0.79 against the descriptor map's 0.83 at 0.899 matched). On a
+    rotationally symmetric reference (:func:`_has_degenerate_pair`) the median itself is
+    unreliable (CraGL's cube: every pose's map partly wrong), so every pose is retried and
+    the lowest distortion wins.
     """
     dist = np.array([c.distortion for c in matched])
     conf = np.array([c.confidence for c in matched])
@@ -590,10 +638,14 @@ def _retry_failed_maps(
     log.info("retrying %d maps with %d wider searches", len(bad), len(tasks))
     out = list(matched)
     for j, c in zip(owner, runner.map(_match, tasks), strict=True):
-        # the lowest distortion: measured on CraGL's cube (symmetric reference, every pose
-        # retried) the highest confidence instead took its curvature-range AUC 0.79 -> 0.72
-        if c.distortion < out[j].distortion:
-            out[j] = c
+        if symmetric:
+            # the lowest distortion: measured on CraGL's cube (symmetric reference, every pose
+            # retried) the highest confidence instead took its curvature-range AUC 0.79 -> 0.72
+            if c.distortion < out[j].distortion:
+                out[j] = c
+        else:  # as the first maps were chosen: a descriptor map kept there stays unless
+            # a retry is clearly more confident or, as confident, carries the descriptors better
+            out[j] = _preferred(out[j], c)
     return out
 
 

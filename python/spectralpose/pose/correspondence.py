@@ -38,6 +38,7 @@ __all__ = [
     "GeodesicLandmarks",
     "align_eigenfunctions",
     "descriptor_correspondence",
+    "descriptor_error",
     "descriptor_functional_map",
     "geodesic_landmarks",
     "intrinsic_symmetry",
@@ -176,6 +177,8 @@ class Correspondence:
         :func:`map_distortion` of the map (NaN when the meshes were not given).
     confidence : float
         :func:`map_confidence` of the map (NaN unless computed, as the pose analysis does).
+    descriptor_error : float
+        :func:`descriptor_error` of the map (NaN unless computed, as the pose analysis does).
     """
 
     match: np.ndarray
@@ -184,6 +187,7 @@ class Correspondence:
     residual: float
     distortion: float = float("nan")
     confidence: float = float("nan")
+    descriptor_error: float = float("nan")
 
 
 def align_eigenfunctions(
@@ -958,6 +962,22 @@ def wave_kernel_signature(spectrum: Spectrum, n_energies: int = WKS_ENERGIES) ->
     sigma = 7.0 * (e[1] - e[0]) if n_energies > 1 else 1.0
     g = np.exp(-((e[None, :] - log_l[:, None]) ** 2) / (2 * sigma**2))  # (k, energies)
     return (phi**2 @ g) / g.sum(axis=0)
+
+
+def descriptor_error(reference: Spectrum, pose: Spectrum, match: np.ndarray) -> float:
+    """How far a point map moves the vertices' wave-kernel signatures: the mean over the
+    reference's vertices of ``‖WKS_ref(v) − WKS_pose(match[v])‖`` divided by the mean
+    ``‖WKS_ref(v)‖`` (:func:`wave_kernel_signature`; 0 for an isometry matched exactly, lower
+    is better). Intrinsic, so a mirror image scores as well as the direct map, but unlike
+    :func:`map_confidence` (geodesic distances, which a part slid or a body turned front to
+    back keeps) it sees the local shape each vertex lands on: a figure's feet and face, a
+    paw landed on the wrong leg. It compares maps of one pair of poses; its scale means
+    nothing across pairs. ``match`` : (n_ref,) int64, reference → pose vertex.
+    """
+    w_ref = wave_kernel_signature(reference)
+    w_pose = wave_kernel_signature(pose)
+    err = np.linalg.norm(w_ref - w_pose[np.asarray(match)], axis=1).mean()
+    return float(err / np.linalg.norm(w_ref, axis=1).mean())
 
 
 def _unit_gradients(mesh: Mesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
