@@ -186,6 +186,9 @@ def test_descriptor_error_ranks_the_true_map_first(quadruped_pair):
     assert 0.0 <= e_true < 0.8 * e_broken
     assert abs(e_mirror - e_true) < 0.2 * e_true and e_mirror < 0.8 * e_broken
     assert descriptor_error(spectra[0], spectra[0], np.arange(len(x))) == 0.0
+    for bad in (truth[:-1], truth + meshes[1].n_vertices, truth.astype(float)):
+        with pytest.raises(ValueError, match=r"match: "):
+            descriptor_error(*spectra, bad)
 
 
 def test_preferred_map_by_confidence_then_descriptors():

@@ -974,9 +974,20 @@ def descriptor_error(reference: Spectrum, pose: Spectrum, match: np.ndarray) -> 
     paw landed on the wrong leg. It compares maps of one pair of poses; its scale means
     nothing across pairs. ``match`` : (n_ref,) int64, reference → pose vertex.
     """
+    m = np.asarray(match)
+    if m.shape != (reference.n_vertices,) or not np.issubdtype(m.dtype, np.integer):
+        raise ValueError(
+            f"match: expected {reference.n_vertices} integer pose vertex indices (got shape "
+            f"{m.shape}, dtype {m.dtype}); pass a reference -> pose point map"
+        )
+    if m.size and (m.min() < 0 or m.max() >= pose.n_vertices):
+        raise ValueError(
+            f"match: indices must lie in [0, {pose.n_vertices}) (got {m.min()}..{m.max()}); "
+            "pass a reference -> pose point map"
+        )
     w_ref = wave_kernel_signature(reference)
     w_pose = wave_kernel_signature(pose)
-    err = np.linalg.norm(w_ref - w_pose[np.asarray(match)], axis=1).mean()
+    err = np.linalg.norm(w_ref - w_pose[m], axis=1).mean()
     return float(err / np.linalg.norm(w_ref, axis=1).mean())
 
 
