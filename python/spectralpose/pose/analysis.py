@@ -64,10 +64,10 @@ ON_BAD_MAP: tuple[OnBadMap, ...] = ("warn", "drop", "raise")
 #: centaur, victoria, the procedural quadruped and humanoid, and stand-ins: random-pose
 #: quadruped and humanoid, a coarse quadruped; the pipeline's maps, the same with a limb's
 #: worth of matches scrambled, a weakened pipeline): the threshold fitted on ten families
-#: (the highest flagging at most 10% of their good maps) came out 0.756–0.806 and, applied to
-#: the eleventh, caught 0.73 of the maps below 0.8 matched and flagged 0.12 of the others
-#: (before the near-symmetry check; see benchmarks/RESULTS.md for the current figures). The
-#: issue's targets (0.9, 0.1) are not met; 0.8 (the "bad map" line itself) stays.
+#: (the highest flagging at most 10% of their good maps) came out 0.747–0.804 and, applied to
+#: the eleventh, caught 0.89 of the maps below 0.8 matched and flagged 0.11 of the others
+#: (session 11: the confidence counting vertices; 0.73 / 0.12 when it counted area). The
+#: issue's targets (0.9, 0.1) are just missed; 0.8 (the "bad map" line itself) stays.
 MAP_CONFIDENCE_FLAG = 0.8
 
 #: Maps below this confidence (doubtful, not only flagged ones: TOSCA cat pose 2, 0.60 matched,
