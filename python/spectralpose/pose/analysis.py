@@ -36,6 +36,7 @@ from .correspondence import (
     map_orientation,
     refine_correspondence,
     spectral_correspondence,
+    wave_kernel_signature,
 )
 from .correspondence import _near_symmetries as _near_symmetry_maps
 from .curvature import mean_curvature, smoothed_mean_curvature
@@ -453,13 +454,14 @@ def _match(
             d_init=d_init,
         )
         if landmarks is not None:
-            c = _scored(c, reference, pose, ref_mesh, pose_mesh, landmarks)
+            wks = (wave_kernel_signature(reference), wave_kernel_signature(pose))
+            c = _scored(c, reference, pose, ref_mesh, pose_mesh, landmarks, wks)
             if descriptors and c.confidence < DESCRIPTORS_BELOW:
                 d = descriptor_correspondence(
                     reference, pose, reference_mesh=ref_mesh, pose_mesh=pose_mesh,
                     schedules=schedules,
                 )  # fmt: skip
-                c = _preferred(c, _scored(d, reference, pose, ref_mesh, pose_mesh, landmarks))
+                c = _preferred(c, _scored(d, reference, pose, ref_mesh, pose_mesh, landmarks, wks))
     return c
 
 
@@ -477,12 +479,14 @@ def _scored(
     ref_mesh: Mesh,
     pose_mesh: Mesh,
     landmarks: GeodesicLandmarks,
+    signatures: tuple[np.ndarray, np.ndarray],
 ) -> Correspondence:
-    """The map with its confidence and its descriptor error."""
+    """The map with its confidence and its descriptor error (``signatures``: the two spectra's
+    wave-kernel signatures, computed once for the maps of one pose)."""
     return replace(
         c,
         confidence=map_confidence(ref_mesh, pose_mesh, c.match, landmarks),
-        descriptor_error=descriptor_error(reference, pose, c.match),
+        descriptor_error=descriptor_error(reference, pose, c.match, signatures),
     )
 
 

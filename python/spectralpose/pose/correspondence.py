@@ -964,7 +964,12 @@ def wave_kernel_signature(spectrum: Spectrum, n_energies: int = WKS_ENERGIES) ->
     return (phi**2 @ g) / g.sum(axis=0)
 
 
-def descriptor_error(reference: Spectrum, pose: Spectrum, match: np.ndarray) -> float:
+def descriptor_error(
+    reference: Spectrum,
+    pose: Spectrum,
+    match: np.ndarray,
+    signatures: tuple[np.ndarray, np.ndarray] | None = None,
+) -> float:
     """How far a point map moves the vertices' wave-kernel signatures: the mean over the
     reference's vertices of ``‖WKS_ref(v) − WKS_pose(match[v])‖`` divided by the mean
     ``‖WKS_ref(v)‖`` (:func:`wave_kernel_signature`; 0 for an isometry matched exactly, lower
@@ -972,7 +977,9 @@ def descriptor_error(reference: Spectrum, pose: Spectrum, match: np.ndarray) -> 
     :func:`map_confidence` (geodesic distances, which a part slid or a body turned front to
     back keeps) it sees the local shape each vertex lands on: a figure's feet and face, a
     paw landed on the wrong leg. It compares maps of one pair of poses; its scale means
-    nothing across pairs. ``match`` : (n_ref,) int64, reference → pose vertex.
+    nothing across pairs. ``match`` : (n_ref,) int64, reference → pose vertex;
+    ``signatures``: the two spectra's :func:`wave_kernel_signature`, when several maps of one
+    pair are scored.
     """
     m = np.asarray(match)
     if m.shape != (reference.n_vertices,) or not np.issubdtype(m.dtype, np.integer):
@@ -985,8 +992,9 @@ def descriptor_error(reference: Spectrum, pose: Spectrum, match: np.ndarray) -> 
             f"match: indices must lie in [0, {pose.n_vertices}) (got {m.min()}..{m.max()}); "
             "pass a reference -> pose point map"
         )
-    w_ref = wave_kernel_signature(reference)
-    w_pose = wave_kernel_signature(pose)
+    if signatures is None:
+        signatures = (wave_kernel_signature(reference), wave_kernel_signature(pose))
+    w_ref, w_pose = signatures
     err = np.linalg.norm(w_ref - w_pose[m], axis=1).mean()
     return float(err / np.linalg.norm(w_ref, axis=1).mean())
 
