@@ -88,31 +88,31 @@ SUBSET = ("octopus", "hand", "plier")
 #: keep it). Executor independence is the same claim on any class.
 PAIR = ("hand", "plier")
 
+#: SHREC07 file ids of the classes above.
+CLASS_IDS = {"octopus": range(121, 141), "hand": range(181, 201), "plier": range(201, 221)}
+
+
+def _classes(folder: Path, classes: tuple[str, ...], dest: Path) -> Path:
+    """The files of ``classes`` and the class made of one bad file, symlinked from ``folder``
+    into ``dest/off`` (with the ground truth beside it)."""
+    off = dest / "off"
+    off.mkdir()
+    ids = {n for c in classes for n in CLASS_IDS[c]}
+    for f in sorted(folder.glob("*.off")):
+        if f.name == BAD_ALONE or (f.stem.isdigit() and int(f.stem) in ids):
+            (off / f.name).symlink_to(f.resolve())
+    (dest / "seg").symlink_to((folder.parent / "seg").resolve())
+    return off
+
 
 @pytest.fixture(scope="module")
 def shrec_subset(shrec_folder, tmp_path_factory) -> Path:
-    """The files of :data:`SUBSET` (SHREC07 ids 121-140 octopus, 181-200 hand, 201-220
-    plier) and the class made of one bad file, symlinked."""
-    off = tmp_path_factory.mktemp("shrec07_subset") / "off"
-    off.mkdir()
-    for f in sorted(shrec_folder.glob("*.off")):
-        n = int(f.stem)
-        if 121 <= n <= 140 or 181 <= n <= 220 or f.name == BAD_ALONE:
-            (off / f.name).symlink_to(f.resolve())
-    (off.parent / "seg").symlink_to((shrec_folder.parent / "seg").resolve())
-    return off
+    return _classes(shrec_folder, SUBSET, tmp_path_factory.mktemp("shrec07_subset"))
 
 
 @pytest.fixture(scope="module")
-def shrec_pair(shrec_subset, tmp_path_factory) -> Path:
-    """The files of :data:`PAIR` (181-200 hand, 201-220 plier) and the one-bad-file class."""
-    off = tmp_path_factory.mktemp("shrec07_pair") / "off"
-    off.mkdir()
-    for f in sorted(shrec_subset.glob("*.off")):
-        if not 121 <= int(f.stem) <= 140:  # all but the octopus class
-            (off / f.name).symlink_to(f.resolve())
-    (off.parent / "seg").symlink_to((shrec_subset.parent / "seg").resolve())
-    return off
+def shrec_pair(shrec_folder, tmp_path_factory) -> Path:
+    return _classes(shrec_folder, PAIR, tmp_path_factory.mktemp("shrec07_pair"))
 
 
 def records(out: Path) -> dict[str, dict]:
