@@ -30,18 +30,19 @@ PROPORTIONS = {
     "humanoid": FigureProportions(body=1.15, limbs=0.85, neck=1.2, girth=1.2),
 }
 
-# Measured with this file (benchmarks/RESULTS.md, "Pose transfer"): quadruped walk 0.0083,
-# gallop 0.0143, look 0.0201, crouch 0.0170 (rest pose 0.024-0.044); humanoid walk 0.0125,
-# wave 0.0176, sit 0.0222, star 0.0169 (rest 0.030-0.058). The issue's floor, 2% of the
-# diagonal for every pose, is NOT met by the quadruped's look (0.0201) nor the humanoid's sit
-# (0.0222; the target's own rig fitted to the truth reaches 0.0164 there: the heat weights).
-# With the humanoid's forward feet and nose (issue 11; RESULTS.md, the row "humanoid with
-# forward feet and nose"): walk 0.0078, wave 0.0063, sit 0.0249, star 0.0106.
-#: Per kind: the worst pose measured + 10% (humanoid: sit 0.0249 with the feet).
-WORST = {"quadruped": 0.0221, "humanoid": 0.0274}
+# Measured with this file (benchmarks/RESULTS.md, "Pose transfer", session 12): quadruped walk
+# 0.0065, gallop 0.0127, look 0.0134, crouch 0.0135 (rest pose 0.024-0.044); humanoid walk
+# 0.0066, wave 0.0083, sit 0.0133, star 0.0079 (rest 0.030-0.058). Before session 12 the tail
+# went unmatched (the assignment's cost of refusing a pair depended on the partner's length)
+# and the humanoid's right leg was the root bone, with no knee: quadruped look 0.0201, humanoid
+# sit 0.0249.
+#: Per kind: the worst pose measured + 10%; both under the issue's 2% of the diagonal.
+WORST = {"quadruped": 0.0149, "humanoid": 0.0147}
+#: The issue's floor for every pose, as a fraction of the target's diagonal.
+ISSUE_WORST = 0.02
 #: Every pose: at most this fraction of the untransferred (rest pose) error; measured worst
-#: 0.70 (quadruped look), 0.50 (humanoid wave); + 10%.
-RATIO = 0.77
+#: 0.47 (quadruped look), 0.28 (humanoid wave); + 10%.
+RATIO = 0.52
 
 
 def truth_rig(fig: samples.ArticulatedFigure) -> Rig:
@@ -153,16 +154,16 @@ def limb_name(truth: samples.ArticulatedFigure, rig: Rig, chain: tuple[int, ...]
 def test_match_pairs_every_limb_with_its_counterpart(kind):
     src, tgt = figures(kind)
     source, plain, retargeted = rigs(kind)
-    # the plain target (limbs from branch points, no knees) matches at least half of the
-    # limbs, the re-jointed one at least 80% (measured: quadruped 5 of 6 on both, the tail
-    # refused, 1.3 times longer on the target; humanoid 5 of 5); a matched limb is never
-    # another limb (no left/right or front/back swap)
-    for target, least in ((plain, 0.5), (retargeted, 0.8)):
+    # every limb finds its counterpart, on the plain target (limbs from branch points, no
+    # knees) and the re-jointed one (measured: quadruped 6 of 6, its tail 1.3 times longer on
+    # the target; humanoid 5 of 5); a matched limb is never another limb (no left/right or
+    # front/back swap)
+    for target in (plain, retargeted):
         m = sp.match_skeletons(source, target)
         n_limbs = int(m.source_limb.sum())
         assert n_limbs == (6 if kind == "quadruped" else 5)
         limbs = [(s, t) for s, t in m.chain_pairs if m.source_limb[s]]
-        assert len(limbs) >= least * n_limbs, m.unmatched_limbs
+        assert len(limbs) == n_limbs, m.unmatched_limbs
         for s, t in limbs:
             assert limb_name(src[0], source, m.source_chains[s]) == limb_name(
                 tgt[0], target, m.target_chains[t]
@@ -209,7 +210,7 @@ def test_transfer_lands_on_the_true_pose(kind):
         errors.append(e)
         ratios.append(e / (rigid_error(target.rest_vertices, truth) / diag))
     print(f"\n{kind}: transfer errors {np.round(errors, 4)}, / rest {np.round(ratios, 2)}")
-    assert max(errors) <= WORST[kind], errors
+    assert max(errors) <= min(WORST[kind], ISSUE_WORST), errors
     assert max(ratios) <= RATIO, ratios
 
 

@@ -163,6 +163,7 @@ def _chains(rig: Rig) -> _Chains:
         if np.linalg.norm(far[j] - heads[p]) > np.linalg.norm(far[p] - heads[p]):
             far[p] = far[j]
     tiny = TINY_LIMB * rig.diagonal
+    bone_length = np.linalg.norm(tails - heads, axis=1)
     children: list[list[int]] = [[] for _ in range(nj)]
     for j, p in enumerate(rig.parents):
         if p >= 0 and extent[j] >= tiny:
@@ -206,7 +207,12 @@ def _chains(rig: Rig) -> _Chains:
         parent = int(rig.parents[c[0]])
         anchor = parent if parent >= 0 else c[0]
         if is_limb and parent >= 0:
-            a = _meet(b, a, heads[parent], tails[parent])
+            # the bone the limb hangs from, above the stubs a skeleton leaves at its branch
+            # points (their direction means nothing)
+            hang = parent
+            while rig.parents[hang] >= 0 and bone_length[hang] < tiny:
+                hang = int(rig.parents[hang])
+            a = _meet(b, a, heads[hang], tails[hang])
         chord = b - a
         total = float(np.linalg.norm(chord))
         if total > 0:
@@ -418,11 +424,11 @@ def _assign(
     dist = np.minimum(fwd, back)
     rel = dist / np.maximum(scale, 1e-12)
     same_kind = s_ch.limb[:, None] == t_ch.limb[None, :]
-    # refused pairs cost the tolerance (as if left unmatched), so the assignment never prefers
-    # a bad pair to leaving both chains out
-    cost = np.where(same_kind & (rel <= MATCH_TOLERANCE), rel, MATCH_TOLERANCE)
-    weight = scale  # longer chains count more
-    r, c = linear_sum_assignment(cost * weight)
+    # a chain left unmatched costs the tolerance times its length (see ``total``); a pair saves
+    # (tolerance - rel) times the pair's mean length over leaving both chains out, a refused
+    # pair saves nothing (so the cost of refusing never depends on the partner's length)
+    ok = same_kind & (rel <= MATCH_TOLERANCE)
+    r, c = linear_sum_assignment(np.where(ok, (rel - MATCH_TOLERANCE) * scale, 0.0))
     keep = same_kind[r, c] & (rel[r, c] <= MATCH_TOLERANCE)
     r, c = r[keep], c[keep]
     matched_len = float((rel[r, c] * scale[r, c]).sum())
@@ -921,6 +927,7 @@ def retarget_rig(source_rig: Rig, target_rig: Rig, *, max_influences: int = 4) -
         chain = t_ch.chains[ct]
         first_parent = int(target_rig.parents[chain[0]])
         prev = index[first_parent] if first_parent >= 0 else -1
+        attach = prev  # the bone the limb hangs from
         ids = []
         for k in range(pts.shape[0] - 1):
             heads.append(pts[k])
@@ -935,13 +942,18 @@ def retarget_rig(source_rig: Rig, target_rig: Rig, *, max_influences: int = 4) -
                 hj = target_rig.joint_positions[j][None]
                 gap = [float(_points_segment(hj, pts[k], pts[k + 1])[0]) for k in range(len(ids))]
                 parents[i_keep] = ids[int(np.argmin(gap))]
-        # the limb's vertices go to the nearest of its new bones
+        # the limb's vertices go to the nearest of its new bones, those before its first
+        # pivot (the body between the skeleton's branch point and a hip) to the limb's parent
         sel = np.flatnonzero(np.isin(old_label, chain))
         if sel.size:
             d = np.stack(
                 [_points_segment(x[sel], pts[k], pts[k + 1]) for k in range(len(ids))], axis=1
             )
             label[sel] = np.array(ids)[np.argmin(d, axis=1)]
+            trunk = _bone_with_vertices(attach, parents, label)
+            if trunk >= 0:
+                before = (x[sel] - pts[0]) @ (pts[1] - pts[0]) < 0
+                label[sel[before]] = trunk
     order, rank, new_parents = breadth_first(parents)
     hd = np.array(heads)[order]
     tl = np.array(tails)[order]
@@ -973,7 +985,9 @@ def _rerooted(rig: Rig) -> Rig:
         return rig
     kids = np.flatnonzero(rig.parents == 0)
     length = np.linalg.norm(rig.bone_tails[kids] - rig.joint_positions[kids], axis=1)
-    new_root = int(kids[np.argmax(length)])
+    # the trunk: the child carrying most of the tree (not another leg), the longest on a tie
+    carried = np.array([_subtree_size(rig.parents, int(k)) for k in kids])
+    new_root = int(kids[np.lexsort((-length, -carried))[0]])
     par = np.array(rig.parents)
     par[kids] = new_root
     par[new_root] = -1
@@ -999,6 +1013,24 @@ def _rerooted(rig: Rig) -> Rig:
         info=dict(rig.info),
         analysis=rig.analysis,
     )
+
+
+def _bone_with_vertices(j: int, parents: list[int], label: np.ndarray) -> int:
+    """``j`` or its nearest ancestor that has vertices in ``label`` (negative: none)."""
+    while j >= 0 and not np.any(label == j):
+        j = parents[j]
+    return j
+
+
+def _subtree_size(parents: np.ndarray, j: int) -> int:
+    """Joints in the subtree of joint ``j`` (itself included)."""
+    parents = np.asarray(parents)
+    size, front = 1, [j]
+    while front:
+        kids = np.flatnonzero(np.isin(parents, front))
+        size += kids.size
+        front = kids.tolist()
+    return size
 
 
 def _points_segment(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
