@@ -22,6 +22,7 @@ import spectralpose as sp
 from spectralpose import samples
 from spectralpose.errors import RigError, SkeletonMatchError
 from spectralpose.rig import Pose, Rig, _quat, interpolate
+from spectralpose.rig.transfer import _posed, relative_pose
 from spectralpose.samples import FigureProportions, articulated_figure, figure_pose_names
 
 #: The other build of each kind: every proportion changed at once, by 15-30%.
@@ -214,6 +215,43 @@ def test_transfer_lands_on_the_true_pose(kind):
     assert max(ratios) <= RATIO, ratios
 
 
+@pytest.mark.parametrize(("kind", "base"), [("quadruped", "gallop"), ("humanoid", "star")])
+def test_a_source_rested_in_a_pose_is_carried_from_the_pose_the_target_stands_in(kind, base):
+    # the source rig's rest is a gallop (a rig learnt from poses rests in its reference pose,
+    # whatever that is), the target stands: the limbs are paired in the source's standing
+    # pose and every pose is carried relative to it; the figures match the standing source's
+    src, tgt = figures(kind)
+    truth = truth_rig(src[0])
+    names = figure_pose_names(kind)  # type: ignore[arg-type]
+    poses = [truth.rest_pose()] + [truth_pose(a) for a in src[1:]]
+    b = poses[names.index(base)]
+    source = _posed(truth, b)
+    rel = [relative_pose(truth, b, p) for p in poses]
+    for p, r in zip(poses, rel, strict=True):  # one-hot weights: the same meshes exactly
+        np.testing.assert_allclose(source.deform(r), truth.deform(p), atol=1e-9 * truth.diagonal)
+    target = sp.retarget_rig(source, sp.build_rig_from_mesh(tgt[0].mesh), source_poses=rel)
+    m = sp.match_skeletons(source, target, source_poses=rel)
+    assert m.source_posture == 0 and m.source_base is rel[0]  # paired standing
+    n_limbs = int(m.source_limb.sum())
+    assert n_limbs - len(m.unmatched_limbs[0]) == n_limbs
+    diag = target.diagonal
+    errors = [
+        rigid_error(target.deform(sp.transfer_pose(source, r, target, m)), posed(tgt[0], f)) / diag
+        for r, f in zip(rel[1:], tgt[1:], strict=True)
+    ]
+    print(f"\n{kind} rested in {base}: transfer errors {np.round(errors, 4)}")
+    assert max(errors) <= min(WORST[kind], ISSUE_WORST), errors
+    # without the poses the gallop is the reference: the target's standing rest is read as
+    # a gallop and every pose lands off by more
+    plain = sp.retarget_rig(source, sp.build_rig_from_mesh(tgt[0].mesh))
+    m0 = sp.match_skeletons(source, plain)
+    off = [
+        rigid_error(plain.deform(sp.transfer_pose(source, r, plain, m0)), posed(tgt[0], f)) / diag
+        for r, f in zip(rel[1:], tgt[1:], strict=True)
+    ]
+    assert np.mean(off) > 2 * np.mean(errors), (off, errors)
+
+
 def test_rest_goes_to_rest_and_the_match_is_reused():
     source, _, target = rigs("quadruped")
     pose = sp.transfer_pose(source, source.rest_pose(), target)
@@ -246,6 +284,12 @@ def test_bad_input_is_refused():
         sp.transfer_pose(source, source.rest_pose(), target, sp.match_skeletons(source, plain))
     with pytest.raises(RigError, match="match: expected a SkeletonMatch"):
         sp.transfer_pose(source, source.rest_pose(), target, match="auto")  # type: ignore[arg-type]
+    with pytest.raises(RigError, match="source_poses: expected a sequence of Pose"):
+        sp.match_skeletons(source, target, source_poses=source.rest_pose())  # type: ignore[arg-type]
+    with pytest.raises(RigError, match=r"source_poses\[0\]: a pose of another rig"):
+        sp.match_skeletons(source, target, source_poses=[target.rest_pose()])
+    with pytest.raises(RigError, match=r"source_poses\[1\]: expected a Pose"):
+        sp.match_skeletons(source, target, source_poses=[source.rest_pose(), "walk"])  # type: ignore[list-item]
     with pytest.raises(RigError, match="anim_s: expected an Animation"):
         sp.transfer_animation(source, source.rest_pose(), target)  # type: ignore[arg-type]
 

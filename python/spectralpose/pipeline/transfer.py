@@ -103,8 +103,8 @@ def transfer_files(
             folder.mkdir(parents=True, exist_ok=True)
             t1 = time.perf_counter()
             mesh, notes = _load_target(tpath)
-            rig_t = target_rig(source_rig, mesh)
-            match = match_skeletons(source_rig, rig_t)
+            rig_t = target_rig(source_rig, mesh, source_poses=poses)
+            match = match_skeletons(source_rig, rig_t, source_poses=poses)
             moved = [transfer_pose(source_rig, p, rig_t, match) for p in poses]
             ext = ".ply" if tpath.suffix.lower() == ".ply" else ".obj"
             files = []
@@ -127,6 +127,9 @@ def transfer_files(
                 "n_joints": {"source": source_rig.n_joints, "target": rig_t.n_joints},
                 "match": {
                     "score": match.score,
+                    "paired_in": (
+                        names[match.source_posture] if match.source_posture >= 0 else "rest"
+                    ),
                     "source_limbs": [label(match.source_names, ch_s[a]) for a, _ in limbs],
                     "target_limbs": [label(match.target_names, ch_t[b]) for _, b in limbs],
                     "costs": [float(c) for c in match.chain_costs],

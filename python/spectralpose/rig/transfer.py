@@ -56,6 +56,7 @@ __all__ = [
     "MATCH_TOLERANCE",
     "SkeletonMatch",
     "match_skeletons",
+    "relative_pose",
     "retarget_rig",
     "target_rig",
     "transfer_animation",
@@ -163,7 +164,6 @@ def _chains(rig: Rig) -> _Chains:
         if np.linalg.norm(far[j] - heads[p]) > np.linalg.norm(far[p] - heads[p]):
             far[p] = far[j]
     tiny = TINY_LIMB * rig.diagonal
-    bone_length = np.linalg.norm(tails - heads, axis=1)
     children: list[list[int]] = [[] for _ in range(nj)]
     for j, p in enumerate(rig.parents):
         if p >= 0 and extent[j] >= tiny:
@@ -201,6 +201,20 @@ def _chains(rig: Rig) -> _Chains:
         for c in children[0]
     )
     limb = np.array([not children[c[-1]] or (c == (0,) and root_is_leaf) for c in out])
+    return _chain_geometry(rig, tuple(out), limb)
+
+
+def _chains_like(rig: Rig, like: _Chains) -> _Chains:
+    """The chains of ``like`` (a rig with the same joint tree, in another pose) measured on
+    ``rig``'s joints: the same indices, its own chords."""
+    return _chain_geometry(rig, like.chains, like.limb)
+
+
+def _chain_geometry(rig: Rig, out: tuple[tuple[int, ...], ...], limb: np.ndarray) -> _Chains:
+    """Chords, joint fractions and lengths of the chains ``out`` (:func:`_chains`)."""
+    heads, tails = rig.joint_positions, rig.bone_tails
+    tiny = TINY_LIMB * rig.diagonal
+    bone_length = np.linalg.norm(tails - heads, axis=1)
     chords, bounds, seg_joint, length = [], [], [], []
     for c, is_limb in zip(out, limb, strict=True):
         a, b = heads[c[0]], tails[c[-1]]
@@ -224,9 +238,7 @@ def _chains(rig: Rig) -> _Chains:
         bounds.append(np.concatenate([[0.0], f, [1.0]]))
         seg_joint.append(np.array([anchor, *c], dtype=np.int64))
         length.append(total)
-    return _Chains(
-        tuple(out), limb, np.array(chords), tuple(bounds), tuple(seg_joint), np.array(length)
-    )
+    return _Chains(out, limb, np.array(chords), tuple(bounds), tuple(seg_joint), np.array(length))
 
 
 def _meet(tip: np.ndarray, start: np.ndarray, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
@@ -340,6 +352,14 @@ class SkeletonMatch:
     score : float
         In [0, 1]: 1 when every chain of both rigs is matched with no distance, lower with
         unmatched chains (weighted by length) and distances.
+    source_posture : int
+        The source pose (index into ``source_poses`` of :func:`match_skeletons`) whose
+        posture the chains were paired in, -1 for the rest pose; ``score`` and
+        ``chain_costs`` are that posture's.
+    source_base : Pose or None
+        That pose (None: the rest). The target's rest stands like it, so
+        :func:`transfer_pose` carries each source pose relative to it, and ``rotation`` and
+        ``point_map`` go to the source in it.
     """
 
     source_names: tuple[str, ...]
@@ -356,6 +376,8 @@ class SkeletonMatch:
     point_map: np.ndarray
     scale: float
     score: float
+    source_posture: int = -1
+    source_base: Pose | None = None
 
     @property
     def unmatched_source(self) -> tuple[str, ...]:
@@ -465,7 +487,69 @@ def _kabsch_rigid(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     return r, ym - r @ xm
 
 
-def match_skeletons(source_rig: Rig, target_rig: Rig) -> SkeletonMatch:
+def _posed(rig: Rig, pose: Pose) -> Rig:
+    """``rig`` with ``pose`` as its rest: the skinned mesh, the joints and bone ends moved by
+    their bones (the same joint tree and weights)."""
+    rw, tr = rig.skinning_transforms(pose)
+    return Rig(
+        rest_vertices=_readonly(rig.deform(pose)),
+        faces=rig.faces,
+        joint_positions=_readonly(np.einsum("jab,jb->ja", rw, rig.joint_positions) + tr),
+        parents=rig.parents,
+        joint_names=rig.joint_names,
+        bone_tails=_readonly(np.einsum("jab,jb->ja", rw, rig.bone_tails) + tr),
+        weights=rig.weights,
+        method=rig.method,
+        info=dict(rig.info),
+        analysis=None,
+    )
+
+
+def _aligned_assignment(
+    s_smp: np.ndarray,
+    t_smp0: np.ndarray,
+    s_ch: _Chains,
+    t_ch: _Chains,
+    s_len: np.ndarray,
+    t_len: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, tuple]:
+    """The best of the 24 proper axis permutations, refined (module docstring, step 3):
+    (rotation, shift, assignment) with the target's canonical samples moved by
+    ``x @ rotation.T + shift``."""
+    best: tuple | None = None
+    for m in _proper_permutations():
+        res = _assign(s_smp, t_smp0 @ m.T, s_ch, t_ch, s_len, t_len)
+        if best is None or res[3] < best[2][3] - 1e-12:
+            best = (m, np.zeros(3), res)
+    assert best is not None
+    rot, shift, res = best
+    for _ in range(REFINE_ROUNDS):
+        pairs, rev = res[0], res[1]
+        if pairs.shape[0] == 0:
+            break
+        new_rot, new_shift = _fit_pairs(s_smp, t_smp0, pairs, rev)
+        new = _assign(s_smp, t_smp0 @ new_rot.T + new_shift, s_ch, t_ch, s_len, t_len)
+        rot, shift = new_rot, new_shift  # the fit of the pairs kept
+        if new[3] > res[3] + 1e-12:
+            break
+        res = new
+    return rot, shift, res
+
+
+def _fit_pairs(
+    s_smp: np.ndarray, t_smp0: np.ndarray, pairs: np.ndarray, rev: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Rigid least-squares fit of the matched chains' target samples onto the source's."""
+    tgt = np.concatenate(
+        [t_smp0[c][::-1] if r else t_smp0[c] for (_, c), r in zip(pairs, rev, strict=True)]
+    )
+    src = np.concatenate([s_smp[s] for s, _ in pairs])
+    return _kabsch_rigid(tgt, src)
+
+
+def match_skeletons(
+    source_rig: Rig, target_rig: Rig, *, source_poses: Sequence[Pose] | None = None
+) -> SkeletonMatch:
     """Corresponding limbs and joints of two rigs of similar characters (no markers).
 
     Parameters
@@ -474,6 +558,12 @@ def match_skeletons(source_rig: Rig, target_rig: Rig) -> SkeletonMatch:
         Any rigs (from poses, :func:`~spectralpose.rig.build_rig`, or one mesh,
         :func:`~spectralpose.rig.build_rig_from_mesh`); rest poses in any orientation, any
         units.
+    source_poses : sequence of Pose, optional
+        Poses of ``source_rig`` (e.g. its fitted training poses). The chains are paired in
+        whichever of the source's postures (its rest or one of these) matches the target's
+        rest best (highest ``score``): a source rigged in a gallop is compared standing
+        when one of its poses stands like the target. The returned alignment is always
+        between the two rest poses.
 
     Returns
     -------
@@ -487,36 +577,31 @@ def match_skeletons(source_rig: Rig, target_rig: Rig) -> SkeletonMatch:
         Fewer than half of either rig's limbs found a counterpart (skeletons too different:
         a hand and a horse); the message names the unmatched limbs.
     RigError
-        Not rigs.
+        Not rigs, or a source pose of another rig.
     """
     for name, rig in (("source_rig", source_rig), ("target_rig", target_rig)):
         if not isinstance(rig, Rig):
             raise RigError(f"{name}: expected a Rig (got {type(rig).__name__})")
+    postures = _check_poses(source_poses, source_rig)
     s_ch, t_ch = _chains(source_rig), _chains(target_rig)
     s_fr, t_fr = _frame(source_rig), _frame(target_rig)
     s_smp, t_smp0 = _samples(s_ch, s_fr), _samples(t_ch, t_fr)
-    s_len, t_len = s_ch.length / s_fr.size, t_ch.length / t_fr.size
+    t_len = t_ch.length / t_fr.size
     best: tuple | None = None
-    for m in _proper_permutations():
-        res = _assign(s_smp, t_smp0 @ m.T, s_ch, t_ch, s_len, t_len)
-        if best is None or res[3] < best[1][3] - 1e-12:
-            best = (m, res, np.zeros(3))
+    for index, pose in enumerate(postures):
+        rig = source_rig if pose is None else _posed(source_rig, pose)
+        ch = s_ch if pose is None else _chains_like(rig, s_ch)
+        fr = s_fr if pose is None else _frame(rig)
+        smp = s_smp if pose is None else _samples(ch, fr)
+        length = ch.length / fr.size
+        found = _aligned_assignment(smp, t_smp0, ch, t_ch, length, t_len)
+        score = _score(found[2][3], length, t_len)
+        if best is None or score > best[0] + 1e-12:
+            best = (score, index - 1, found, rig, ch, fr)
     assert best is not None
-    rot, res, shift = best
-    for _ in range(REFINE_ROUNDS):
-        pairs, rev = res[0], res[1]
-        if pairs.shape[0] == 0:
-            break
-        tgt = np.concatenate(
-            [t_smp0[c][::-1] if r else t_smp0[c] for (_, c), r in zip(pairs, rev, strict=True)]
-        )
-        src = np.concatenate([s_smp[s] for s, _ in pairs])
-        rot, shift = _kabsch_rigid(tgt, src)
-        new = _assign(s_smp, t_smp0 @ rot.T + shift, s_ch, t_ch, s_len, t_len)
-        if new[3] > res[3] + 1e-12:
-            break
-        res = new
-    pairs, rev, costs, total = res
+    # from here on the source is in the posture that won (its rest, or a pose)
+    score, posture, (rot, shift, res), based, s_ch, s_fr = best
+    pairs, rev, costs, _ = res
     s_limbs = np.flatnonzero(s_ch.limb)
     t_limbs = np.flatnonzero(t_ch.limb)
     lost_s = [int(c) for c in s_limbs if c not in set(pairs[:, 0].tolist())]
@@ -555,21 +640,19 @@ def match_skeletons(source_rig: Rig, target_rig: Rig) -> SkeletonMatch:
     on_chain = {tj for _, tj in joint_pairs}
     s_on_limb = {j for c, ch in enumerate(s_ch.chains) if s_ch.limb[c] for j in ch}
     t_on_limb = {j for c, ch in enumerate(t_ch.chains) if t_ch.limb[c] for j in ch}
-    s_trunk = [j for j in range(source_rig.n_joints) if j not in s_on_limb]
+    s_trunk = [j for j in range(based.n_joints) if j not in s_on_limb]
     # target world point -> source world point (rest poses)
     a_map = (s_fr.size / t_fr.size) * (s_fr.axes.T @ rot @ t_fr.axes)
     b_map = s_fr.centre + s_fr.size * (s_fr.axes.T @ shift) - a_map @ t_fr.centre
     if s_trunk:
-        s_heads = source_rig.joint_positions[s_trunk]
-        s_tails = source_rig.bone_tails[s_trunk]
+        s_heads = based.joint_positions[s_trunk]
+        s_tails = based.bone_tails[s_trunk]
         t_mid = (0.5 * (target_rig.joint_positions + target_rig.bone_tails)) @ a_map.T + b_map
         for tj in range(target_rig.n_joints):
             if tj in on_chain or tj in t_on_limb:
                 continue
             d = _point_segment(t_mid[tj], s_heads, s_tails)
             joint_pairs.append((s_trunk[int(np.argmin(d))], tj))
-    total_len = float(s_len.sum() + t_len.sum())
-    score = float(np.clip(1 - total / (MATCH_TOLERANCE * total_len / 2), 0, 1))
     return SkeletonMatch(
         source_names=source_rig.joint_names,
         target_names=target_rig.joint_names,
@@ -585,7 +668,35 @@ def match_skeletons(source_rig: Rig, target_rig: Rig) -> SkeletonMatch:
         point_map=_readonly(np.concatenate([a_map, b_map[:, None]], axis=1)),
         scale=t_fr.size / s_fr.size,
         score=score,
+        source_posture=posture,
+        source_base=postures[posture + 1],
     )
+
+
+def _score(total: float, s_len: np.ndarray, t_len: np.ndarray) -> float:
+    """A match's score from its assignment total (:class:`SkeletonMatch`)."""
+    total_len = float(s_len.sum() + t_len.sum())
+    return float(np.clip(1 - total / (MATCH_TOLERANCE * total_len / 2), 0, 1))
+
+
+def _check_poses(poses: object, rig: Rig) -> list[Pose | None]:
+    """[None (the rest)] + the validated poses of ``rig``."""
+    if poses is None:
+        return [None]
+    if isinstance(poses, Pose) or not isinstance(poses, Sequence):
+        raise RigError(
+            f"source_poses: expected a sequence of Pose (got {type(poses).__name__}); "
+            "pass [pose] for one"
+        )
+    for i, pose in enumerate(poses):
+        if not isinstance(pose, Pose):
+            raise RigError(f"source_poses[{i}]: expected a Pose (got {type(pose).__name__})")
+        if pose.joint_names != rig.joint_names:
+            raise RigError(
+                f"source_poses[{i}]: a pose of another rig (joint names differ); pass poses "
+                "of source_rig"
+            )
+    return [None, *poses]
 
 
 def _point_segment(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -661,7 +772,9 @@ class _Plan:
     def __init__(self, source_rig: Rig, target_rig: Rig, match: SkeletonMatch) -> None:
         from scipy.spatial import cKDTree
 
-        s_ch, t_ch = _chains(source_rig), _chains(target_rig)
+        # the match's chains (the source may be in its base posture, see _rebased)
+        s_ch = _chain_geometry(source_rig, match.source_chains, match.source_limb)
+        t_ch = _chain_geometry(target_rig, match.target_chains, match.target_limb)
         nt = target_rig.n_joints
         u = np.linspace(BONE_MARGIN, 1.0 - BONE_MARGIN, BONE_SAMPLES)
         ends = np.linspace(0.0, 1.0, 2)
@@ -731,7 +844,33 @@ def transfer_pose(
         source's at the corresponding point, scaled by the size ratio.
     """
     m = _check_match(match, source_rig, target_rig)
-    return _transfer_many(source_rig, [pose_s], target_rig, _Plan(source_rig, target_rig, m))[0]
+    source_rig.check_pose(pose_s)
+    based, poses = _rebased(source_rig, [pose_s], m)
+    return _transfer_many(based, poses, target_rig, _Plan(based, target_rig, m))[0]
+
+
+def _rebased(source_rig: Rig, poses: Sequence[Pose], m: SkeletonMatch) -> tuple[Rig, list[Pose]]:
+    """The source rig in the match's base posture and ``poses`` relative to it (the rig and
+    the poses as they are when the match was made at the source's rest)."""
+    if m.source_base is None:
+        return source_rig, list(poses)
+    return _posed(source_rig, m.source_base), [
+        relative_pose(source_rig, m.source_base, p) for p in poses
+    ]
+
+
+def relative_pose(rig: Rig, base: Pose, pose: Pose) -> Pose:
+    """``pose`` of ``rig`` as a pose of the rig re-rested in ``base`` (every bone's world
+    motion from ``base`` to ``pose``): rigid bones land where ``pose`` puts them."""
+    wb, pb = rig.world_transforms(base)
+    wk, pk = rig.world_transforms(pose)
+    world = np.einsum("jab,jcb->jac", wk, wb)  # W_k W_b^T
+    local = world.copy()
+    par = np.asarray(rig.parents)
+    child = par >= 0
+    local[child] = np.einsum("jba,jbc->jac", world[par[child]], world[child])
+    root = int(np.flatnonzero(~child)[0])
+    return Pose(_quat.from_matrix(local), pk[root] - pb[root], rig.joint_names)
 
 
 def _transfer_many(
@@ -803,10 +942,8 @@ def transfer_animation(
             "anim_s: an animation of another rig (joint names differ); pass one of source_rig"
         )
     m = _check_match(match, source_rig, target_rig)
-    plan = _Plan(source_rig, target_rig, m)
-    poses = _transfer_many(
-        source_rig, [anim_s.pose(f) for f in range(anim_s.n_frames)], target_rig, plan
-    )
+    based, frames = _rebased(source_rig, [anim_s.pose(f) for f in range(anim_s.n_frames)], m)
+    poses = _transfer_many(based, frames, target_rig, _Plan(based, target_rig, m))
     rot = np.stack([p.rotations for p in poses])
     for f in range(1, rot.shape[0]):
         flip = np.sum(rot[f] * rot[f - 1], axis=1) < 0
@@ -825,7 +962,13 @@ def transfer_animation(
 # --------------------------------------------------------------------------------------------
 
 
-def retarget_rig(source_rig: Rig, target_rig: Rig, *, max_influences: int = 4) -> Rig:
+def retarget_rig(
+    source_rig: Rig,
+    target_rig: Rig,
+    *,
+    max_influences: int = 4,
+    source_poses: Sequence[Pose] | None = None,
+) -> Rig:
     """``target_rig`` with its limbs re-jointed like the source's: the same number of joints
     per limb, pivots where the source has them (a target rigged from one mesh has no knees or
     elbows, and its limbs start at the skeleton's branch points, not at the hips), bone-heat
@@ -841,6 +984,9 @@ def retarget_rig(source_rig: Rig, target_rig: Rig, *, max_influences: int = 4) -
     ----------
     source_rig, target_rig : Rig
     max_influences : int, default 4
+    source_poses : sequence of Pose, optional
+        Poses of ``source_rig``: when one of them matches the target's rest better than the
+        source's rest does (:func:`match_skeletons`), the limbs are paired in it.
 
     Returns
     -------
@@ -860,6 +1006,12 @@ def retarget_rig(source_rig: Rig, target_rig: Rig, *, max_influences: int = 4) -
         if not isinstance(rig, Rig):
             raise RigError(f"{name}: expected a Rig (got {type(rig).__name__})")
     target_rig = _rerooted(target_rig)
+    if source_poses is not None:
+        direct = match_skeletons(source_rig, target_rig, source_poses=source_poses)
+        if direct.source_posture >= 0:
+            # a pose of the source stands like the target: its limbs and pivots are carried
+            # from that posture (a knee bent in the source's rest would bow a straight leg)
+            source_rig = _posed(source_rig, source_poses[direct.source_posture])
     s0 = build_rig_from_mesh(
         Mesh.from_arrays(source_rig.rest_vertices, source_rig.faces, name="source rest"),
         max_influences=max_influences,
@@ -1040,7 +1192,13 @@ def _points_segment(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.linalg.norm(a + t[:, None] * ab - x, axis=1)
 
 
-def target_rig(source_rig: Rig, mesh: object, *, max_influences: int = 4) -> Rig:
+def target_rig(
+    source_rig: Rig,
+    mesh: object,
+    *,
+    max_influences: int = 4,
+    source_poses: Sequence[Pose] | None = None,
+) -> Rig:
     """The rig of a target character given as one mesh, jointed like ``source_rig``: the entry
     point of a pose transfer onto a character with a single pose.
 
@@ -1056,6 +1214,10 @@ def target_rig(source_rig: Rig, mesh: object, *, max_influences: int = 4) -> Rig
         The target in its rest pose. Several components: the skeleton is the largest one's,
         the other components take the weights of their nearest bone.
     max_influences : int, default 4
+    source_poses : sequence of Pose, optional
+        Poses of ``source_rig`` (its fitted training poses): the limbs are paired in the
+        source posture closest to the target's (:func:`retarget_rig`). Pass the same poses
+        to :func:`match_skeletons`.
 
     Raises
     ------
@@ -1088,4 +1250,4 @@ def target_rig(source_rig: Rig, mesh: object, *, max_influences: int = 4) -> Rig
         )
         skeleton = tree_skeleton(skeleton)  # type: ignore[assignment]
     plain = build_rig_from_mesh(mesh, skeleton=skeleton, max_influences=max_influences)
-    return retarget_rig(source_rig, plain, max_influences=max_influences)
+    return retarget_rig(source_rig, plain, max_influences=max_influences, source_poses=source_poses)
