@@ -10,6 +10,7 @@ humanoid check the matching of a human pair (arms in a T against arms in an A).
 
 from __future__ import annotations
 
+import json
 import re
 import warnings
 from functools import cache
@@ -170,3 +171,82 @@ def test_victoria_and_the_procedural_humanoid_match_limb_for_limb():
             end = a.bone_tails[m.source_chains[s][-1]]
             nearest = t_limbs[int(np.argmin(np.linalg.norm(t_ends - end, axis=1)))]
             assert nearest == t, (s, t, nearest)
+
+
+# --- Sumner poses onto TOSCA characters (other meshes of similar animals) -----------------
+
+
+def _shape_distance(a: sp.Mesh, b: sp.Mesh, rng: np.random.Generator) -> float:
+    """Symmetric mean closest-point distance between two meshes' vertices, each centred and
+    divided by the square root of its area (a pose changes neither), after rigid ICP started
+    from each proper sign choice of their principal axes (no correspondence: the meshes are
+    different)."""
+    from scipy.spatial import cKDTree
+
+    def prepared(m: sp.Mesh) -> np.ndarray:
+        p = m.vertices[rng.choice(m.n_vertices, min(3000, m.n_vertices), replace=False)]
+        return (p - p.mean(axis=0)) / np.sqrt(m.area)
+
+    def axes(p: np.ndarray) -> np.ndarray:
+        v = np.linalg.eigh(np.cov(p.T))[1][:, ::-1]
+        return v * np.sign(np.linalg.det(v))  # proper
+
+    x, y = prepared(a), prepared(b)
+    ty = cKDTree(y)
+    best = np.inf
+    for signs in ((1, 1, 1), (1, -1, -1), (-1, 1, -1), (-1, -1, 1)):
+        z = x @ (axes(y) @ np.diag(signs) @ axes(x).T).T
+        for _ in range(30):
+            i = ty.query(z)[1]
+            r = _quat.kabsch(z - z.mean(axis=0), y[i] - y[i].mean(axis=0), np.ones(len(z)))
+            z = (z - z.mean(axis=0)) @ r.T + y[i].mean(axis=0)
+        d = 0.5 * (ty.query(z)[0].mean() + cKDTree(z).query(y)[0].mean())
+        best = min(best, float(d))
+    return best
+
+
+#: Per family: (Sumner poses, TOSCA target, most unmatched limbs, mean bound). The measured
+#: mean ratio of shape distances (transferred target to the source pose, over the target's
+#: rest to it; 1 = no better than not moving): horse 0.80 (per pose 0.53-1.24; the rig rests
+#: in horse-01, a gallop: before the limbs were paired in the source posture the target
+#: stands like, the head went to a hind leg and the ratio was 1.26; the tail stays
+#: unmatched), cat 0.69 (0.48-0.81); bound: measured + 0.08.
+TOSCA_TARGETS = {
+    "horse": ("horse-poses", "tosca/horse/horse0.off", 1, 0.88),
+    "cat": ("cat-poses", "tosca/cat/cat0.off", 0, 0.77),
+}
+
+
+@pytest.mark.parametrize("family", sorted(TOSCA_TARGETS))
+def test_sumner_poses_onto_a_tosca_character_look_like_the_source(family, tmp_path):
+    from spectralpose import cli
+
+    folder, target, most_lost, bound = TOSCA_TARGETS[family]
+    root = require_data(f"sumner_deftransfer/{folder}") / "sumner_deftransfer" / folder
+    tpath = require_data(target) / target
+    sources = [str(f) for f in sorted(root.glob("*.obj"))]  # the reference sorts last
+    out = tmp_path / "out"
+    code = cli.main(["transfer", "--source", *sources, "--target", str(tpath), "-o", str(out)])
+    assert code == 0
+    doc = json.loads((out / "transfer.json").read_text())
+    m = doc["match"]
+    # the reference pose stands like the TOSCA character: the limbs are paired in it
+    assert m["paired_in"] == f"{family}-reference"
+    assert len(m["unmatched_source_limbs"]) <= most_lost, m
+    assert len(m["source_limbs"]) >= 5
+    assert (out / "index.html").is_file() and (out / doc["figures"]["poses"]).is_file()
+    rng = np.random.default_rng(0)
+    ref = next(n for n in doc["poses"] if n.endswith(f"-{family}-reference.obj"))
+    rest = load_mesh(out / ref)  # the source's reference carried: the target's rest
+    np.testing.assert_allclose(
+        rest.vertices, load_mesh(tpath).vertices, atol=1e-5 * np.ptp(rest.vertices)
+    )
+    ratios = []
+    for name in doc["poses"]:
+        if name == ref:
+            continue
+        s = load_mesh(root / name.split("-", 1)[1])
+        moved = load_mesh(out / name)
+        ratios.append(_shape_distance(moved, s, rng) / _shape_distance(rest, s, rng))
+    print(f"\n{family} -> {target}: shape distance / rest's {np.round(ratios, 2)}")
+    assert np.mean(ratios) <= bound, ratios

@@ -92,11 +92,10 @@ def transfer_files(
         t_source = time.perf_counter() - t0
         poses = [source_rig.fit_pose(p) for p in range(len(analysis.meshes))]
         names = [str(n) for n in inputs.names]
-        up = params.up
-        if up == "auto":
-            from ..viz.report import resolve_up
+        from ..viz.report import resolve_up
 
-            up = resolve_up(analysis.reference, up)
+        # each character's own vertical (a Sumner OBJ's +y, a TOSCA OFF's +z)
+        up_s = resolve_up(analysis.reference, params.up, path=inputs.sources[inputs.reference])
         for target in targets:
             tpath = Path(target)
             folder = out if len(targets) == 1 else out / tpath.stem
@@ -144,8 +143,9 @@ def transfer_files(
             if params.figures:
                 from ..viz.transfer import write_transfer_figures, write_transfer_page
 
+                up_t = resolve_up(mesh, params.up, path=tpath)
                 figs = write_transfer_figures(
-                    folder, source_rig, rig_t, match, poses, moved, names=names, up=up
+                    folder, source_rig, rig_t, match, poses, moved, names=names, up=(up_s, up_t)
                 )
                 write_transfer_page(folder, summary, figs)
                 summary["figures"] = figs

@@ -66,10 +66,11 @@ def write_transfer_figures(
     target_poses: Sequence[Any],
     *,
     names: Sequence[str],
-    up: str = "z",
+    up: str | tuple[str, str] = "z",
 ) -> dict[str, str]:
     """Write the two pictures (module docstring) into ``out/figures``; returns their paths
-    relative to ``out``."""
+    relative to ``out``. ``up``: the vertical axis of both characters, or (source's,
+    target's) when their files differ (an OBJ's +y, a TOSCA OFF's +z)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
     from mpl_toolkits.mplot3d.art3d import Line3DCollection
@@ -78,14 +79,17 @@ def write_transfer_figures(
 
     figs = out / "figures"
     figs.mkdir(parents=True, exist_ok=True)
+    ups = (up, up) if isinstance(up, str) else up
     cs, ct = _match_colours(match)
     fig = Figure(figsize=(12, 6), dpi=100, facecolor="white")
     FigureCanvasAgg(fig)
     for i, (rig, col, title) in enumerate(((source_rig, cs, "source"), (target_rig, ct, "target"))):
         ax = fig.add_subplot(1, 2, i + 1, projection="3d")
-        v = _rolled(rig.rest_vertices, up)
+        v = _rolled(rig.rest_vertices, ups[i])
         _axes_mesh(ax, v, rig.faces, (0.6, 0.7, 0.9, 0.06))
-        seg = np.stack([_rolled(rig.joint_positions, up), _rolled(rig.bone_tails, up)], axis=1)
+        seg = np.stack(
+            [_rolled(rig.joint_positions, ups[i]), _rolled(rig.bone_tails, ups[i])], axis=1
+        )
         ax.add_collection3d(Line3DCollection(seg, colors=col, linewidths=3.0))
         ax.view_init(elev=10, azim=-60)
         ax.set_title(f"{title}: {rig.n_joints} joints", fontsize=11)
@@ -99,7 +103,7 @@ def write_transfer_figures(
             ((source_rig, ps, (0.85, 0.55, 0.35, 0.9)), (target_rig, pt, (0.35, 0.55, 0.85, 0.9)))
         ):
             ax = fig.add_subplot(n, 2, 2 * r + c + 1, projection="3d")
-            _axes_mesh(ax, _rolled(rig.deform(pose), up), rig.faces, colour)
+            _axes_mesh(ax, _rolled(rig.deform(pose), ups[c]), rig.faces, colour)
             ax.view_init(elev=10, azim=-60)
             ax.set_title(f"{name}: {'source' if c == 0 else 'target'}", fontsize=9)
     poses_png = figs / "transfer_poses.png"
