@@ -17,9 +17,12 @@ similar skeletons; after that, a pose driven by a skeleton can be transformed").
    :data:`ANGLE_WEIGHT` per radian); the best rotation is refined by a rigid least-squares fit
    of the matched samples and the assignment redone (:data:`REFINE_ROUNDS`). A pair is refused
    — the chains stay unmatched — when its distance exceeds :data:`MATCH_TOLERANCE` times the
-   chains' length. Since the frames are proper rotations (a mirror is never allowed), left
-   and right cannot swap without front and back swapping too, which the head, the tail and
-   the leg positions rule out.
+   chains' length (a chain left out costs the tolerance times its own length, so refusing is
+   never cheaper than a good pair). Since the frames are proper rotations (a mirror is never
+   allowed), left and right cannot swap without front and back swapping too, which the head,
+   the tail and the leg positions rule out. Given the source's poses, this is done in each
+   of its postures (its rest, each pose) and the posture the target's rest matches best
+   (highest score) is kept: the match's *base*.
 4. **Transfer** (:func:`transfer_pose`). A bone's pose is carried as its *world rotation
    relative to its rest* (what deformation transfer, Sumner & Popović 2004, carries per
    triangle), which does not depend on bone lengths. Every matched target bone has source
@@ -28,10 +31,13 @@ similar skeletons; after that, a pose driven by a skeleton can be transformed").
    tail and children's heads where the source's skinning moves it, pulled towards the
    material's own rotation inside the bone, conjugated into the target's frame. Unmatched
    target joints keep their rest rotation relative to their parent. The root's motion is the
-   source material's under it, scaled by the ratio of the characters' sizes.
+   source material's under it, scaled by the ratio of the characters' sizes. With a base
+   posture, the source is re-rested in it and each pose taken relative to it
+   (:func:`relative_pose`): the target's rest is the base, not the source's rest.
 5. **Joints the target lacks** (:func:`retarget_rig`, :func:`target_rig`): a target built from
    one mesh has no knees or elbows and starts its limbs at the skeleton's branch points; the
-   source's pivots are carried onto the matched target limbs, and the bone-heat weights
+   source's pivots (in the base posture) are carried onto the matched target limbs, the body
+   before a limb's first pivot given to the limb's parent, and the bone-heat weights
    recomputed.
 """
 
