@@ -348,11 +348,11 @@ class SkeletonMatch:
         ``(source joint, target joint)``: the source joint covering the middle of every target
         joint on a matched chain.
     rotation : (3, 3) float64 ndarray
-        Proper rotation carrying target world directions onto source world directions (rest
-        poses).
+        Proper rotation carrying target world directions onto source world directions (the
+        target's rest, the source in ``source_base``).
     point_map : (3, 4) float64 ndarray
         ``[A | b]``: the similarity ``x_s = A x_t + b`` that carries target rest points onto
-        the source's (the aligned canonical frames).
+        the source's in ``source_base`` (the aligned canonical frames).
     scale : float
         Target size over source size (square roots of the rest areas).
     score : float
@@ -568,8 +568,9 @@ def match_skeletons(
         Poses of ``source_rig`` (e.g. its fitted training poses). The chains are paired in
         whichever of the source's postures (its rest or one of these) matches the target's
         rest best (highest ``score``): a source rigged in a gallop is compared standing
-        when one of its poses stands like the target. The returned alignment is always
-        between the two rest poses.
+        when one of its poses stands like the target. That posture is the match's
+        ``source_base``: ``rotation`` and ``point_map`` go to the source in it, and
+        :func:`transfer_pose` carries poses relative to it.
 
     Returns
     -------
