@@ -221,7 +221,7 @@ def test_a_source_rested_in_a_pose_is_carried_from_the_pose_the_target_stands_in
     # whatever that is), the target stands: the limbs are paired in the source's standing
     # pose and every pose is carried relative to it; the figures match the standing source's
     src, tgt = figures(kind)
-    truth = truth_rig(src[0])
+    truth, one_mesh, _ = rigs(kind)  # the figure's exact rig; the target rigged from its mesh
     names = figure_pose_names(kind)  # type: ignore[arg-type]
     poses = [truth.rest_pose()] + [truth_pose(a) for a in src[1:]]
     b = poses[names.index(base)]
@@ -229,11 +229,10 @@ def test_a_source_rested_in_a_pose_is_carried_from_the_pose_the_target_stands_in
     rel = [relative_pose(truth, b, p) for p in poses]
     for p, r in zip(poses, rel, strict=True):  # one-hot weights: the same meshes exactly
         np.testing.assert_allclose(source.deform(r), truth.deform(p), atol=1e-9 * truth.diagonal)
-    target = sp.retarget_rig(source, sp.build_rig_from_mesh(tgt[0].mesh), source_poses=rel)
+    target = sp.retarget_rig(source, one_mesh, source_poses=rel)
     m = sp.match_skeletons(source, target, source_poses=rel)
     assert m.source_posture == 0 and m.source_base is rel[0]  # paired standing
-    n_limbs = int(m.source_limb.sum())
-    assert n_limbs - len(m.unmatched_limbs[0]) == n_limbs
+    assert m.unmatched_limbs == ((), ())
     diag = target.diagonal
     errors = [
         rigid_error(target.deform(sp.transfer_pose(source, r, target, m)), posed(tgt[0], f)) / diag
@@ -243,7 +242,7 @@ def test_a_source_rested_in_a_pose_is_carried_from_the_pose_the_target_stands_in
     assert max(errors) <= min(WORST[kind], ISSUE_WORST), errors
     # without the poses the gallop is the reference: the target's standing rest is read as
     # a gallop and every pose lands off by more
-    plain = sp.retarget_rig(source, sp.build_rig_from_mesh(tgt[0].mesh))
+    plain = sp.retarget_rig(source, one_mesh)
     m0 = sp.match_skeletons(source, plain)
     off = [
         rigid_error(plain.deform(sp.transfer_pose(source, r, plain, m0)), posed(tgt[0], f)) / diag
