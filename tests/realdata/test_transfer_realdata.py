@@ -93,6 +93,39 @@ def test_cycle_horse_camel_horse():
     assert max(ratios) <= CYCLE_RATIO, ratios
 
 
+# Measured with this file (session 13): the horse's poses onto its own reference mesh rigged
+# from that one mesh, per pose 0.0298 0.0276 0.0331 0.0278 0.0175 0.0299 0.0274 0.0196 0.0127
+# 0.0133, mean 0.0239, over the rest pose's error 0.11-0.36 (before the source's skeleton was
+# carried whole into the target: mean 0.0283, 0.17-0.41). The floor: the horse rig's own fit
+# 0.007-0.012, and the carried rig fitted to the source's deformed mesh 0.016 on average.
+#: Bounds: measured + 10%.
+SELF_MEAN = 0.0265
+SELF_RATIO = 0.4
+
+
+def test_the_horse_onto_its_own_mesh_rigged_from_one_mesh_lands_on_its_poses():
+    """Ground truth on a real character: the target is the horse's reference mesh rigged
+    from that one mesh (no poses), so its true transferred poses are the horse's own."""
+    meshes, rig_h = horse()
+    poses = [rig_h.fit_pose(p) for p in range(len(meshes))]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        target = target_rig(rig_h, meshes[0], source_poses=poses)
+    # the whole joint tree is carried: every source joint has its namesake in the target
+    assert set(target.joint_names) == set(rig_h.joint_names)
+    m = sp.match_skeletons(rig_h, target, source_poses=poses)
+    errors, ratios = [], []
+    for p in range(1, len(meshes)):
+        truth = meshes[p].vertices / np.sqrt(meshes[p].area / meshes[0].area)
+        e = rigid_error(target.deform(sp.transfer_pose(rig_h, poses[p], target, m)), truth)
+        errors.append(e / target.diagonal)
+        ratios.append(e / rigid_error(target.rest_vertices, truth))
+    print(f"\nhorse onto its own one-mesh rig: {np.round(errors, 4)} mean {np.mean(errors):.4f}")
+    print(f"over the rest pose's error: {np.round(ratios, 2)}")
+    assert np.mean(errors) <= SELF_MEAN, errors
+    assert max(ratios) <= SELF_RATIO, ratios
+
+
 def markers() -> np.ndarray:
     root = require_data("sumner_deftransfer/markers-horse-camel.yml")
     text = (root / "sumner_deftransfer/markers-horse-camel.yml").read_text()

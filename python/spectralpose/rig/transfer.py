@@ -23,22 +23,31 @@ similar skeletons; after that, a pose driven by a skeleton can be transformed").
    the tail and the leg positions rule out. Given the source's poses, this is done in each
    of its postures (its rest, each pose) and the posture the target's rest matches best
    (highest score) is kept: the match's *base*.
-4. **Transfer** (:func:`transfer_pose`). A bone's pose is carried as its *world rotation
+4. **Joints the target lacks** (:func:`retarget_rig`, :func:`target_rig`): a target built
+   from one mesh has no knees or elbows, one bone for a whole back and its limbs starting at
+   the skeleton's branch points. The source's whole joint tree (in the base posture) is
+   carried into it: the pivots of each matched limb along the target limb's chord (the
+   source's rest mesh is rigged from one mesh too, so limbs are compared as built the same
+   way), every other joint (the spine, details) through the matched frames; source limbs
+   without a counterpart are left out. The target's vertices go to the nearest carried bone of
+   their own limb (the body before a limb's first pivot to its parent), the others to the
+   nearest trunk bone, and the bone-heat weights are recomputed. The rig records the source
+   it was carried from (``info["carried_from"]``).
+5. **Transfer** (:func:`transfer_pose`). A bone's pose is carried as its *world rotation
    relative to its rest* (what deformation transfer, Sumner & Popović 2004, carries per
-   triangle), which does not depend on bone lengths. Every matched target bone has source
-   rest points under it (by chain fraction on a matched limb, through the aligned frames on
-   the trunk); its rotation is the one that carries the source's material under its head,
-   tail and children's heads where the source's skinning moves it, pulled towards the
-   material's own rotation inside the bone, conjugated into the target's frame. Unmatched
-   target joints keep their rest rotation relative to their parent. The root's motion is the
-   source material's under it, scaled by the ratio of the characters' sizes. With a base
-   posture, the source is re-rested in it and each pose taken relative to it
-   (:func:`relative_pose`): the target's rest is the base, not the source's rest.
-5. **Joints the target lacks** (:func:`retarget_rig`, :func:`target_rig`): a target built from
-   one mesh has no knees or elbows and starts its limbs at the skeleton's branch points; the
-   source's pivots (in the base posture) are carried onto the matched target limbs, the body
-   before a limb's first pivot given to the limb's parent, and the bone-heat weights
-   recomputed.
+   triangle), which does not depend on bone lengths. Onto a rig carried from the source,
+   every bone takes its namesake's rotation, conjugated into the target's frame: the same
+   tree, so nothing is lost in between (the Sumner cat onto its own mesh rigged from that
+   mesh alone: 1.8% of the diagonal against 5.0% with only the limbs re-jointed). Between
+   other rigs every matched target bone has source rest points under it (by chain fraction
+   on a matched limb, through the aligned frames on the trunk); its rotation is the one that
+   carries the source's material under its head, tail and children's heads where the
+   source's skinning moves it, pulled towards the material's own rotation inside the bone,
+   conjugated into the target's frame. Unmatched target joints keep their rest rotation
+   relative to their parent. The root's motion is the source's under it, scaled by the
+   ratio of the characters' sizes. With a base posture, the source is re-rested in it and
+   each pose taken relative to it (:func:`relative_pose`): the target's rest is the base,
+   not the source's rest.
 """
 
 from __future__ import annotations
@@ -766,6 +775,19 @@ def _on_bones(rig: Rig, ch: _Chains, c: int, f: np.ndarray) -> np.ndarray:
     return out
 
 
+def _fingerprint(rig: Rig) -> str:
+    """Identifies a rig (its joint tree and rest mesh): a target whose skeleton was carried
+    from it (:func:`retarget_rig`) records it in ``info["carried_from"]``."""
+    import hashlib
+
+    h = hashlib.sha1()
+    h.update("\0".join(rig.joint_names).encode())
+    h.update(np.ascontiguousarray(rig.parents, dtype=np.int64).tobytes())
+    h.update(np.ascontiguousarray(rig.rest_vertices, dtype=np.float64).tobytes())
+    h.update(np.ascontiguousarray(rig.joint_positions, dtype=np.float64).tobytes())
+    return h.hexdigest()
+
+
 class _Plan:
     """What :func:`transfer_pose` needs per target joint, computed once per pair of rigs.
 
@@ -776,7 +798,9 @@ class _Plan:
     :data:`SKIN_NEIGHBOURS` nearest source vertices (the material around a point of a limb's
     axis moves as the limb does, whatever the rig's pivots)."""
 
-    def __init__(self, source_rig: Rig, target_rig: Rig, match: SkeletonMatch) -> None:
+    def __init__(
+        self, source_rig: Rig, target_rig: Rig, match: SkeletonMatch, carried: bool = False
+    ) -> None:
         from scipy.spatial import cKDTree
 
         # the match's chains (the source may be in its base posture, see _rebased)
@@ -788,6 +812,8 @@ class _Plan:
         inner = np.zeros((nt, BONE_SAMPLES, 3))
         head_tail = np.zeros((nt, 2, 3))
         self.matched = np.zeros(nt, dtype=bool)
+        #: per target joint on a matched chain: (source joints, their share of its span)
+        self.spans: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         for (cs, ct), r in zip(match.chain_pairs, match.reversed, strict=True):
             tf = t_ch.bounds[ct]
             for k, tj in enumerate(t_ch.chains[ct]):
@@ -797,6 +823,11 @@ class _Plan:
                 inner[tj] = _on_bones(source_rig, s_ch, int(cs), a + u * (b - a))
                 head_tail[tj] = _on_bones(source_rig, s_ch, int(cs), a + ends * (b - a))
                 self.matched[tj] = True
+        if carried:
+            by_name = {n: i for i, n in enumerate(source_rig.joint_names)}
+            for tj, n in enumerate(target_rig.joint_names):
+                if n in by_name:
+                    self.spans[tj] = (np.array([by_name[n]], dtype=np.int64), np.ones(1))
         t_limb = {j for c, ch in enumerate(t_ch.chains) if t_ch.limb[c] for j in ch}
         pm = np.asarray(match.point_map)
         for tj in range(nt):
@@ -853,7 +884,13 @@ def transfer_pose(
     m = _check_match(match, source_rig, target_rig)
     source_rig.check_pose(pose_s)
     based, poses = _rebased(source_rig, [pose_s], m)
-    return _transfer_many(based, poses, target_rig, _Plan(based, target_rig, m))[0]
+    plan = _Plan(based, target_rig, m, _is_carried(source_rig, target_rig))
+    return _transfer_many(based, poses, target_rig, plan)[0]
+
+
+def _is_carried(source_rig: Rig, target_rig: Rig) -> bool:
+    """Whether ``target_rig``'s skeleton was carried from ``source_rig`` (:func:`retarget_rig`)."""
+    return target_rig.info.get("carried_from") == _fingerprint(source_rig)
 
 
 def _rebased(source_rig: Rig, poses: Sequence[Pose], m: SkeletonMatch) -> tuple[Rig, list[Pose]]:
@@ -913,6 +950,9 @@ def _transfer_many(
             h = np.einsum("va,vb->ab", rv[ok] / nr[ok], pv[ok] / nr[ok]) if ok.any() else 0.0
             # ... Kabsch of the unit vectors, pulled towards the material's rotation
             w = _quat.kabsch_batch(h + TWIST_WEIGHT * twist[i].T)
+            if jt in plan.spans:
+                sj, share = plan.spans[jt]
+                w = _quat.kabsch_batch(np.einsum("k,kab->ba", share, rw[sj]))
             world[jt] = q.T @ w @ q
         local = np.empty((nt, 3, 3))
         for jt in range(nt):
@@ -925,6 +965,10 @@ def _transfer_many(
         if plan.matched[0]:
             i0 = int(slot[0])
             disp = moved[i0, s] - pts[i0, s]  # the source material under the target root
+            if 0 in plan.spans:
+                sj, share = plan.spans[0]
+                x0 = pts[i0, s]
+                disp = np.einsum("k,ka->a", share, np.einsum("kab,b->ka", rw[sj], x0) + tr[sj]) - x0
         else:
             disp = np.asarray(pose.translation)
         trans = plan.scale * (q.T @ disp)
@@ -950,7 +994,8 @@ def transfer_animation(
         )
     m = _check_match(match, source_rig, target_rig)
     based, frames = _rebased(source_rig, [anim_s.pose(f) for f in range(anim_s.n_frames)], m)
-    poses = _transfer_many(based, frames, target_rig, _Plan(based, target_rig, m))
+    plan = _Plan(based, target_rig, m, _is_carried(source_rig, target_rig))
+    poses = _transfer_many(based, frames, target_rig, plan)
     rot = np.stack([p.rotations for p in poses])
     for f in range(1, rot.shape[0]):
         flip = np.sum(rot[f] * rot[f - 1], axis=1) < 0
@@ -976,16 +1021,17 @@ def retarget_rig(
     max_influences: int = 4,
     source_poses: Sequence[Pose] | None = None,
 ) -> Rig:
-    """``target_rig`` with its limbs re-jointed like the source's: the same number of joints
-    per limb, pivots where the source has them (a target rigged from one mesh has no knees or
-    elbows, and its limbs start at the skeleton's branch points, not at the hips), bone-heat
-    weights recomputed.
+    """``target_rig`` jointed like the source: the source's whole joint tree carried into the
+    target's mesh (module docstring, step 4), bone-heat weights recomputed. A target rigged
+    from one mesh has no knees or elbows, one bone for a back the source bends at several
+    joints, and its limbs start at the skeleton's branch points, not at the hips.
 
     Both rigs' limbs are first located on skeletons built the same way: the source's rest
     mesh is rigged like the target (:func:`~spectralpose.rig.build_rig_from_mesh`), so a limb
-    runs from a branch point to its end on both. Every source pivot is carried into the
-    target by the similarity of the matched limbs' chords (their ends, and across the chord
-    by the size ratio and the matched frames' rotation).
+    runs from a branch point to its end on both. Every pivot of a matched limb is carried
+    into the target by the similarity of the limbs' chords (their ends, and across the chord
+    by the size ratio and the matched frames' rotation); the other joints through the matched
+    frames. Source limbs with no counterpart are left out, with their subtrees.
 
     Parameters
     ----------
@@ -998,8 +1044,10 @@ def retarget_rig(
     Returns
     -------
     Rig
-        A new rig (``method`` "heat", ``info["retargeted_limbs"]`` the limbs re-jointed); its
-        trunk joints are the target's. Match it with :func:`match_skeletons` to transfer.
+        A new rig (``method`` "heat", ``info["retargeted_limbs"]`` the limbs carried,
+        ``info["carried_from"]`` the source's fingerprint) with the source's joint names:
+        :func:`transfer_pose` gives each of its bones its namesake's rotation. Match it with
+        :func:`match_skeletons` to transfer.
 
     Raises
     ------
@@ -1013,6 +1061,7 @@ def retarget_rig(
         if not isinstance(rig, Rig):
             raise RigError(f"{name}: expected a Rig (got {type(rig).__name__})")
     target_rig = _rerooted(target_rig)
+    key = _fingerprint(source_rig)  # before the source is re-rested in a pose
     if source_poses is not None:
         direct = match_skeletons(source_rig, target_rig, source_poses=source_poses)
         if direct.source_posture >= 0:
@@ -1034,7 +1083,7 @@ def retarget_rig(
     }
     q = np.asarray(m_st.rotation).T  # source world -> target world directions
     scale = float(m_st.scale)
-    new_chains: dict[int, np.ndarray] = {}  # target limb chain -> (k + 1, 3) pivots + tip
+    carried_limbs: dict[int, tuple[np.ndarray, int]] = {}  # source limb -> (pivots, target)
     for cs in np.flatnonzero(s_ch.limb):
         if int(cs) not in to_z:
             continue
@@ -1063,69 +1112,89 @@ def retarget_rig(
         off = np.linalg.norm(perp, axis=1, keepdims=True)
         perp *= np.minimum(1.0, LIMB_RADIUS * zlen / np.maximum(off, 1e-300))
         mapped = ta + np.outer(f, tb - ta) + scale * perp @ rot.T
-        new_chains[int(ct)] = np.vstack([mapped, tb[None]])
-    if not new_chains:
-        return target_rig
-    # the new joint tree: trunk joints of the target kept, matched limbs replaced
-    old_label = dominant_joint(target_rig.weights)
-    replaced = {j for ct in new_chains for j in t_ch.chains[ct]}
-    keep = [j for j in range(target_rig.n_joints) if j not in replaced]
-    index = {j: i for i, j in enumerate(keep)}
-    heads = [target_rig.joint_positions[j] for j in keep]
-    tails = [target_rig.bone_tails[j] for j in keep]
-    parents = [
-        index.get(int(target_rig.parents[j]), -2) if target_rig.parents[j] >= 0 else -1
-        for j in keep
-    ]  # -2: the parent is re-jointed (a detail hanging from a limb), set below
-    names = [target_rig.joint_names[j] for j in keep]
-    label = np.full(target_rig.n_vertices, -1, dtype=np.int64)
-    for j in keep:
-        label[old_label == j] = index[j]
+        carried_limbs[int(cs)] = (np.vstack([mapped, tb[None]]), int(ct))
+    return _embedded(source_rig, s_ch, carried_limbs, m_st, target_rig, t_ch, max_influences, key)
+
+
+def _embedded(
+    source_rig: Rig,
+    s_ch: _Chains,
+    carried_limbs: dict,
+    m_st: SkeletonMatch,
+    target_rig: Rig,
+    t_ch: _Chains,
+    max_influences: int,
+    key: str,
+) -> Rig:
+    """The source's joint tree carried into the target mesh: matched limbs' pivots as
+    :func:`retarget_rig` places them, the other joints through the matched frames (the
+    inverse of ``m_st.point_map``); source limbs without a counterpart are left out with their
+    subtrees (never the root's chain)."""
+    nj = source_rig.n_joints
+    pos = np.array(source_rig.joint_positions, dtype=np.float64)
+    tail = np.array(source_rig.bone_tails, dtype=np.float64)
+    pm = np.asarray(m_st.point_map)
+    a_inv = np.linalg.inv(pm[:, :3])
+    pos = (pos - pm[:, 3]) @ a_inv.T
+    tail = (tail - pm[:, 3]) @ a_inv.T
+    on_limb = {j for c, ch in enumerate(s_ch.chains) if s_ch.limb[c] for j in ch}
+    limb_of = np.full(nj, -1)
+    for cs, (pts, _ct) in carried_limbs.items():
+        chain = list(s_ch.chains[cs])
+        pos[chain] = pts[:-1]
+        tail[chain] = pts[1:]
+        limb_of[chain] = cs
+    par = np.asarray(source_rig.parents)
+    keep = np.ones(nj, dtype=bool)
+    rooted = {j for ch in s_ch.chains if int(par[ch[0]]) < 0 for j in ch}
+    for j in range(nj):  # parents first: a dropped limb takes its subtree with it
+        lost = j in on_limb and limb_of[j] < 0 and j not in rooted
+        if lost or (par[j] >= 0 and not keep[par[j]]):
+            keep[j] = False
+    trunk = np.flatnonzero(keep & (limb_of < 0))
+    kept = np.flatnonzero(keep)
+    index = np.full(nj, -1)
+    index[kept] = np.arange(kept.size)
+    parents = [int(index[par[j]]) if par[j] >= 0 else -1 for j in kept]
     x = target_rig.rest_vertices
-    for ct, pts in new_chains.items():
-        chain = t_ch.chains[ct]
-        first_parent = int(target_rig.parents[chain[0]])
-        prev = index[first_parent] if first_parent >= 0 else -1
-        attach = prev  # the bone the limb hangs from
-        ids = []
-        for k in range(pts.shape[0] - 1):
-            heads.append(pts[k])
-            tails.append(pts[k + 1])
-            parents.append(prev)
-            names.append(f"{target_rig.joint_names[chain[-1]]}_{k}")
-            prev = len(names) - 1
-            ids.append(prev)
-        # details hanging from the limb hang from its nearest new bone
-        for i_keep, j in enumerate(keep):
-            if parents[i_keep] == -2 and int(target_rig.parents[j]) in chain:
-                hj = target_rig.joint_positions[j][None]
-                gap = [float(_points_segment(hj, pts[k], pts[k + 1])[0]) for k in range(len(ids))]
-                parents[i_keep] = ids[int(np.argmin(gap))]
-        # the limb's vertices go to the nearest of its new bones, those before its first
-        # pivot (the body between the skeleton's branch point and a hip) to the limb's parent
-        sel = np.flatnonzero(np.isin(old_label, chain))
-        if sel.size:
-            d = np.stack(
-                [_points_segment(x[sel], pts[k], pts[k + 1]) for k in range(len(ids))], axis=1
-            )
-            label[sel] = np.array(ids)[np.argmin(d, axis=1)]
-            trunk = _bone_with_vertices(attach, parents, label)
-            if trunk >= 0:
-                before = (x[sel] - pts[0]) @ (pts[1] - pts[0]) < 0
-                label[sel[before]] = trunk
+    dom = dominant_joint(target_rig.weights)
+    t_chain_of = np.full(target_rig.n_joints, -1)
+    for c, ch in enumerate(t_ch.chains):
+        if t_ch.limb[c]:
+            t_chain_of[list(ch)] = c
+    v_chain = t_chain_of[dom]
+    label = np.full(x.shape[0], -1, dtype=np.int64)
+    trunk_new = index[trunk]
+
+    def nearest(sel: np.ndarray, bones: np.ndarray) -> np.ndarray:
+        d = np.stack([_points_segment(x[sel], pos[kept[b]], tail[kept[b]]) for b in bones], axis=1)
+        return bones[np.argmin(d, axis=1)]
+
+    for cs, (pts, ct) in carried_limbs.items():
+        sel = np.flatnonzero(v_chain == ct)
+        if sel.size == 0:
+            continue
+        bones = index[list(s_ch.chains[cs])]
+        label[sel] = nearest(sel, bones)
+        up = parents[int(bones[0])]
+        if up >= 0:  # the body before the limb's first pivot is its parent's
+            before = (x[sel] - pts[0]) @ (pts[1] - pts[0]) < 0
+            label[sel[before]] = up
+    rest = np.flatnonzero(label < 0)
+    if rest.size:
+        label[rest] = nearest(rest, trunk_new if trunk_new.size else np.arange(kept.size))
     order, rank, new_parents = breadth_first(parents)
-    hd = np.array(heads)[order]
-    tl = np.array(tails)[order]
-    lab = rank[np.maximum(label, 0)]
-    w = heat_weights(x, target_rig.faces, hd, tl, lab, max_influences=max_influences)
+    hd, tl = pos[kept][order], tail[kept][order]
+    w = heat_weights(x, target_rig.faces, hd, tl, rank[label], max_influences=max_influences)
     info = dict(target_rig.info)
-    info["retargeted_limbs"] = len(new_chains)
+    info["retargeted_limbs"] = len(carried_limbs)
+    info["carried_from"] = key
     return Rig(
         rest_vertices=target_rig.rest_vertices,
         faces=target_rig.faces,
         joint_positions=_readonly(hd),
         parents=_readonly(new_parents),
-        joint_names=tuple(names[k] for k in order),
+        joint_names=tuple(source_rig.joint_names[kept[k]] for k in order),
         bone_tails=_readonly(tl),
         weights=w,
         method="heat",
