@@ -140,10 +140,6 @@ TINY_LIMB = 0.06
 #: is not a branch point of the body.
 SIDE_BRANCH = 0.5
 
-#: Limbs are at least four times as long as they are thick (a pivot further off the limb's
-#: line than this fraction of its length lies outside it).
-LIMB_RADIUS = 0.25
-
 #: A limb's chord is extended to its parent bone's axis unless the two lines are closer to
 #: parallel than this (sine of the angle between them): their meeting point is then unstable.
 EXTEND_MIN_SINE = 0.5
@@ -823,19 +819,23 @@ class _Plan:
                 inner[tj] = _on_bones(source_rig, s_ch, int(cs), a + u * (b - a))
                 head_tail[tj] = _on_bones(source_rig, s_ch, int(cs), a + ends * (b - a))
                 self.matched[tj] = True
-        if carried:
-            by_name = {n: i for i, n in enumerate(source_rig.joint_names)}
-            for tj, n in enumerate(target_rig.joint_names):
-                if n in by_name:
-                    self.spans[tj] = (np.array([by_name[n]], dtype=np.int64), np.ones(1))
+        by_name = {n: i for i, n in enumerate(source_rig.joint_names)} if carried else {}
+        for tj, n in enumerate(target_rig.joint_names):
+            if n in by_name:  # the same joint tree: each bone takes its namesake's rotation
+                self.spans[tj] = (np.array([by_name[n]], dtype=np.int64), np.ones(1))
         t_limb = {j for c, ch in enumerate(t_ch.chains) if t_ch.limb[c] for j in ch}
         pm = np.asarray(match.point_map)
         for tj in range(nt):
-            if not self.matched[tj] and tj not in t_limb:  # trunk: through the aligned frames
+            if not self.matched[tj] and (tj not in t_limb or tj in self.spans):
+                # trunk (or a namesake off the matched chains): through the aligned frames
                 h, t = target_rig.joint_positions[tj], target_rig.bone_tails[tj]
                 inner[tj] = (h + u[:, None] * (t - h)) @ pm[:, :3].T + pm[:, 3]
                 head_tail[tj] = np.stack([h, t]) @ pm[:, :3].T + pm[:, 3]
                 self.matched[tj] = True
+        if by_name:  # a joint with no namesake (a limb the other rig lacks) keeps its rest
+            for tj in range(nt):
+                if tj not in self.spans:
+                    self.matched[tj] = False
         # direction vectors of each bone: tail, and every matched child's head, from its head
         self.vectors: list[tuple[int, list[int]]] = []  # per joint: (-1 = tail, children)
         parents = np.asarray(target_rig.parents)
@@ -854,6 +854,15 @@ class _Plan:
         )
         self.weights = (avg @ source_rig.weights).toarray().reshape(nt, pts.shape[1], -1)
         self.q = np.asarray(match.rotation)
+        if by_name:
+            # the same joint tree: the frames turn as the namesake joints' rest positions do
+            names = [n for n in target_rig.joint_names if n in by_name]
+            xt = target_rig.joint_positions[[target_rig.joint_names.index(n) for n in names]]
+            xs = source_rig.joint_positions[[by_name[n] for n in names]]
+            if len(names) >= 3:
+                self.q = _quat.kabsch(
+                    xt - xt.mean(axis=0), xs - xs.mean(axis=0), np.ones(len(names))
+                )
         self.scale = float(match.scale)
         self.target_parents = parents
 
@@ -889,7 +898,12 @@ def transfer_pose(
 
 
 def _is_carried(source_rig: Rig, target_rig: Rig) -> bool:
-    """Whether ``target_rig``'s skeleton was carried from ``source_rig`` (:func:`retarget_rig`)."""
+    """Whether ``target_rig``'s skeleton was carried from ``source_rig`` (:func:`retarget_rig`).
+
+    Only that way round: carried back (the camel's poses onto the horse it was carried from)
+    the source's limbs the target lacks (the horse's tail) would keep their rest, where
+    following the material under them keeps them closer (cycle horse -> camel -> horse 6.3%
+    against 2.8% of the diagonal)."""
     return target_rig.info.get("carried_from") == _fingerprint(source_rig)
 
 
@@ -1107,10 +1121,7 @@ def retarget_rig(
         piv = source_rig.joint_positions[list(s_ch.chains[cs])]
         f = (piv - za) @ axis_z / zlen  # along the chord, in chord lengths
         perp = (piv - za) - np.outer(f * zlen, axis_z)
-        # a pivot lies inside its limb, at most LIMB_RADIUS of the limb's length off its line
-        # (pivots the poses placed further off belong to joints that hardly turn)
-        off = np.linalg.norm(perp, axis=1, keepdims=True)
-        perp *= np.minimum(1.0, LIMB_RADIUS * zlen / np.maximum(off, 1e-300))
+        # off the chord as in the source (a tail curls up from the rump, then hangs down)
         mapped = ta + np.outer(f, tb - ta) + scale * perp @ rot.T
         carried_limbs[int(cs)] = (np.vstack([mapped, tb[None]]), int(ct))
     return _embedded(source_rig, s_ch, carried_limbs, m_st, target_rig, t_ch, max_influences, key)
