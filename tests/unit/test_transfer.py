@@ -36,7 +36,8 @@ PROPORTIONS = {
 # 0.0066, wave 0.0083, sit 0.0133, star 0.0079 (rest 0.030-0.058). Before session 12 the tail
 # went unmatched (the assignment's cost of refusing a pair depended on the partner's length)
 # and the humanoid's right leg was the root bone, with no knee: quadruped look 0.0201, humanoid
-# sit 0.0249.
+# sit 0.0249. Session 13 (the source's whole joint tree carried into the target): quadruped
+# 0.0060 0.0106 0.0137 0.0115, humanoid the same to 1e-4; the bounds are kept.
 #: Per kind: the worst pose measured + 10%; both under the issue's 2% of the diagonal.
 WORST = {"quadruped": 0.0149, "humanoid": 0.0147}
 #: The issue's floor for every pose, as a fraction of the target's diagonal.
