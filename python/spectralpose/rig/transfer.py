@@ -854,15 +854,6 @@ class _Plan:
         )
         self.weights = (avg @ source_rig.weights).toarray().reshape(nt, pts.shape[1], -1)
         self.q = np.asarray(match.rotation)
-        if by_name:
-            # the same joint tree: the frames turn as the namesake joints' rest positions do
-            names = [n for n in target_rig.joint_names if n in by_name]
-            xt = target_rig.joint_positions[[target_rig.joint_names.index(n) for n in names]]
-            xs = source_rig.joint_positions[[by_name[n] for n in names]]
-            if len(names) >= 3:
-                self.q = _quat.kabsch(
-                    xt - xt.mean(axis=0), xs - xs.mean(axis=0), np.ones(len(names))
-                )
         self.scale = float(match.scale)
         self.target_parents = parents
 
@@ -1121,33 +1112,34 @@ def retarget_rig(
         piv = source_rig.joint_positions[list(s_ch.chains[cs])]
         f = (piv - za) @ axis_z / zlen  # along the chord, in chord lengths
         perp = (piv - za) - np.outer(f * zlen, axis_z)
-        # off the chord as in the source (a tail curls up from the rump, then hangs down)
+        # off the chord as in the source (a tail curls up from the rump, then hangs down),
+        # turned with the limb (arms in a T or an A)
         mapped = ta + np.outer(f, tb - ta) + scale * perp @ rot.T
         carried_limbs[int(cs)] = (np.vstack([mapped, tb[None]]), int(ct))
-    return _embedded(source_rig, s_ch, carried_limbs, m_st, target_rig, t_ch, max_influences, key)
+    warp = _affine_warp(m_st, z_ch, t_ch)
+    return _embedded(source_rig, s_ch, carried_limbs, warp, target_rig, t_ch, max_influences, key)
 
 
 def _embedded(
     source_rig: Rig,
     s_ch: _Chains,
     carried_limbs: dict,
-    m_st: SkeletonMatch,
+    warp: tuple[np.ndarray, np.ndarray],
     target_rig: Rig,
     t_ch: _Chains,
     max_influences: int,
     key: str,
 ) -> Rig:
     """The source's joint tree carried into the target mesh: matched limbs' pivots as
-    :func:`retarget_rig` places them, the other joints through the matched frames (the
-    inverse of ``m_st.point_map``); source limbs without a counterpart are left out with their
+    :func:`retarget_rig` places them, the other joints by ``warp`` (:func:`_affine_warp`);
+    source limbs without a counterpart are left out with their
     subtrees (never the root's chain)."""
     nj = source_rig.n_joints
     pos = np.array(source_rig.joint_positions, dtype=np.float64)
     tail = np.array(source_rig.bone_tails, dtype=np.float64)
-    pm = np.asarray(m_st.point_map)
-    a_inv = np.linalg.inv(pm[:, :3])
-    pos = (pos - pm[:, 3]) @ a_inv.T
-    tail = (tail - pm[:, 3]) @ a_inv.T
+    lin, shift = warp
+    pos = pos @ lin.T + shift
+    tail = tail @ lin.T + shift
     on_limb = {j for c, ch in enumerate(s_ch.chains) if s_ch.limb[c] for j in ch}
     limb_of = np.full(nj, -1)
     for cs, (pts, _ct) in carried_limbs.items():
@@ -1212,6 +1204,40 @@ def _embedded(
         info=info,
         analysis=None,
     )
+
+
+#: Pull of the source -> target affine map of the skeletons towards the matched frames'
+#: similarity, as a fraction of the correspondences' spread: the chords pin the map along the
+#: limbs and the trunk; the similarity fills in the directions they leave free.
+WARP_RIDGE = 0.05
+
+
+def _affine_warp(m: SkeletonMatch, z_ch: _Chains, t_ch: _Chains) -> tuple[np.ndarray, np.ndarray]:
+    """An affine map ``x_t = B x_s + c`` from the source's rest to the target's, fitted to the
+    points along the matched chains' chords (:data:`N_SAMPLES` each; chains of ``m``, a match
+    of the source's one-mesh rig ``z`` to the target), ridge-regularized towards the inverse of
+    the matched frames' similarity (:data:`WARP_RIDGE`): a body longer or taller than the
+    source's is stretched, not only scaled."""
+    pm = np.asarray(m.point_map)
+    b0 = np.linalg.inv(pm[:, :3])
+    f = np.linspace(0.0, 1.0, N_SAMPLES)
+    xs, xt = [], []
+    for (cz, ct), r in zip(m.chain_pairs, m.reversed, strict=True):
+        a = _along(z_ch.chord[int(cz)], f)
+        b = _along(t_ch.chord[int(ct)], f)
+        xs.append(a)
+        xt.append(b[::-1] if r else b)
+    c0 = -b0 @ pm[:, 3]
+    if not xs:
+        return b0, c0
+    x_s, x_t = np.concatenate(xs), np.concatenate(xt)
+    ms, mt = x_s.mean(axis=0), x_t.mean(axis=0)
+    ds, dt = x_s - ms, x_t - mt
+    mu = WARP_RIDGE * float(np.einsum("na,na->", ds, ds))
+    lin = np.linalg.solve(ds.T @ ds + mu * np.eye(3), ds.T @ dt + mu * b0.T).T
+    if np.linalg.det(lin) <= 0:  # degenerate: a fold is no warp of a body
+        return b0, c0
+    return lin, mt - lin @ ms
 
 
 def _rerooted(rig: Rig) -> Rig:
