@@ -28,8 +28,10 @@ similar skeletons; after that, a pose driven by a skeleton can be transformed").
    the skeleton's branch points. The source's whole joint tree (in the base posture) is
    carried into it: the pivots of each matched limb along the target limb's chord (the
    source's rest mesh is rigged from one mesh too, so limbs are compared as built the same
-   way), every other joint (the spine, details) through the matched frames; source limbs
-   without a counterpart are left out. The target's vertices go to the nearest carried bone of
+   way; the pivots keep their offsets from the chord, turned with the limb), every other
+   joint (the spine, details) by an affine map fitted to the matched chords
+   (:func:`_affine_warp`: a longer or taller body is stretched, not only scaled); source
+   limbs without a counterpart are left out. The target's vertices go to the nearest carried bone of
    their own limb (the body before a limb's first pivot to its parent), the others to the
    nearest trunk bone, and the bone-heat weights are recomputed. The rig records the source
    it was carried from (``info["carried_from"]``).
@@ -38,7 +40,8 @@ similar skeletons; after that, a pose driven by a skeleton can be transformed").
    triangle), which does not depend on bone lengths. Onto a rig carried from the source,
    every bone takes its namesake's rotation, conjugated into the target's frame: the same
    tree, so nothing is lost in between (the Sumner cat onto its own mesh rigged from that
-   mesh alone: 1.8% of the diagonal against 5.0% with only the limbs re-jointed). Between
+   mesh alone: 1.7% of the diagonal against 5.0% with only the limbs re-jointed; the horse
+   1.2% against 2.8%). Between
    other rigs every matched target bone has source rest points under it (by chain fraction
    on a matched limb, through the aligned frames on the trunk); its rotation is the one that
    carries the source's material under its head, tail and children's heads where the
@@ -1035,8 +1038,9 @@ def retarget_rig(
     mesh is rigged like the target (:func:`~spectralpose.rig.build_rig_from_mesh`), so a limb
     runs from a branch point to its end on both. Every pivot of a matched limb is carried
     into the target by the similarity of the limbs' chords (their ends, and across the chord
-    by the size ratio and the matched frames' rotation); the other joints through the matched
-    frames. Source limbs with no counterpart are left out, with their subtrees.
+    by the size ratio and the matched frames' rotation); the other joints by an affine map
+    fitted to the matched chords. Source limbs with no counterpart are left out, with their
+    subtrees.
 
     Parameters
     ----------
