@@ -288,10 +288,10 @@ def _shape_distance(a: sp.Mesh, b: sp.Mesh, rng: np.random.Generator) -> float:
 
 #: Per family: (Sumner poses, TOSCA target, most unmatched limbs, mean bound). The measured
 #: mean ratio of shape distances (transferred target to the source pose, over the target's
-#: rest to it; 1 = no better than not moving): horse 0.75 (per pose 0.49-1.15; the rig rests
+#: rest to it; 1 = no better than not moving): horse 0.76 (per pose 0.49-1.16; the rig rests
 #: in horse-01, a gallop: before the limbs were paired in the source posture the target
 #: stands like, the head went to a hind leg and the ratio was 1.26; the tail stays
-#: unmatched), cat 0.39 (0.26-0.48; 0.69 before the source's whole joint tree, spine
+#: unmatched), cat 0.37 (0.26-0.48; 0.69 before the source's whole joint tree, spine
 #: included, was carried into the target, session 13); bound: measured + 0.08.
 TOSCA_TARGETS = {
     "horse": ("horse-poses", "tosca/horse/horse0.off", 1, 0.83),
