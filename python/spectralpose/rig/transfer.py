@@ -31,23 +31,23 @@ similar skeletons; after that, a pose driven by a skeleton can be transformed").
    way; the pivots keep their offsets from the chord, turned with the limb), every other
    joint (the spine, details) by an affine map fitted to the matched chords
    (:func:`_affine_warp`: a longer or taller body is stretched, not only scaled); source
-   limbs without a counterpart are left out. The target's vertices go to the nearest carried bone of
-   their own limb (the body before a limb's first pivot to its parent), the others to the
-   nearest trunk bone, and the bone-heat weights are recomputed. The rig records the source
-   it was carried from (``info["carried_from"]``).
+   limbs without a counterpart are left out. The target's vertices go to the nearest carried
+   bone of their own limb (the body before a limb's first pivot to its parent), the others
+   to the nearest trunk bone, and the bone-heat weights are recomputed. The rig records the
+   source it was carried from (``info["carried_from"]``).
 5. **Transfer** (:func:`transfer_pose`). A bone's pose is carried as its *world rotation
    relative to its rest* (what deformation transfer, Sumner & Popović 2004, carries per
    triangle), which does not depend on bone lengths. Onto a rig carried from the source,
    every bone takes its namesake's rotation, conjugated into the target's frame: the same
    tree, so nothing is lost in between (the Sumner cat onto its own mesh rigged from that
    mesh alone: 1.7% of the diagonal against 5.0% with only the limbs re-jointed; the horse
-   1.2% against 2.8%). Between
-   other rigs every matched target bone has source rest points under it (by chain fraction
-   on a matched limb, through the aligned frames on the trunk); its rotation is the one that
-   carries the source's material under its head, tail and children's heads where the
-   source's skinning moves it, pulled towards the material's own rotation inside the bone,
-   conjugated into the target's frame. Unmatched target joints keep their rest rotation
-   relative to their parent. The root's motion is the source's under it, scaled by the
+   1.2% against 2.8%). Between other rigs every matched target bone has source rest points
+   under it (by chain fraction on a matched limb, through the aligned frames on the trunk);
+   its rotation is the one that carries the source's material under its head, tail and
+   children's heads where the source's skinning moves it, pulled towards the material's own
+   rotation inside the bone, conjugated into the target's frame. Unmatched target joints
+   (and, on a carried rig, joints without a namesake) keep their rest rotation relative to
+   their parent. The root's motion is the source's under it, scaled by the
    ratio of the characters' sizes. With a base posture, the source is re-rested in it and
    each pose taken relative to it (:func:`relative_pose`): the target's rest is the base,
    not the source's rest.
@@ -795,7 +795,9 @@ class _Plan:
     children's heads (their motion gives the bone's direction and carries its children where
     the source's material goes). Each point moves with the mean skin weights of its
     :data:`SKIN_NEIGHBOURS` nearest source vertices (the material around a point of a limb's
-    axis moves as the limb does, whatever the rig's pivots)."""
+    axis moves as the limb does, whatever the rig's pivots). With ``carried`` (the target's
+    skeleton was carried from the source) each target joint takes its namesake's rotation
+    instead, and a joint without one keeps its rest."""
 
     def __init__(
         self, source_rig: Rig, target_rig: Rig, match: SkeletonMatch, carried: bool = False
@@ -811,8 +813,8 @@ class _Plan:
         inner = np.zeros((nt, BONE_SAMPLES, 3))
         head_tail = np.zeros((nt, 2, 3))
         self.matched = np.zeros(nt, dtype=bool)
-        #: per target joint on a matched chain: (source joints, their share of its span)
-        self.spans: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        #: target joint -> its source namesake, on a rig carried from the source
+        self.namesake: dict[int, int] = {}
         for (cs, ct), r in zip(match.chain_pairs, match.reversed, strict=True):
             tf = t_ch.bounds[ct]
             for k, tj in enumerate(t_ch.chains[ct]):
@@ -825,11 +827,11 @@ class _Plan:
         by_name = {n: i for i, n in enumerate(source_rig.joint_names)} if carried else {}
         for tj, n in enumerate(target_rig.joint_names):
             if n in by_name:  # the same joint tree: each bone takes its namesake's rotation
-                self.spans[tj] = (np.array([by_name[n]], dtype=np.int64), np.ones(1))
+                self.namesake[tj] = by_name[n]
         t_limb = {j for c, ch in enumerate(t_ch.chains) if t_ch.limb[c] for j in ch}
         pm = np.asarray(match.point_map)
         for tj in range(nt):
-            if not self.matched[tj] and (tj not in t_limb or tj in self.spans):
+            if not self.matched[tj] and (tj not in t_limb or tj in self.namesake):
                 # trunk (or a namesake off the matched chains): through the aligned frames
                 h, t = target_rig.joint_positions[tj], target_rig.bone_tails[tj]
                 inner[tj] = (h + u[:, None] * (t - h)) @ pm[:, :3].T + pm[:, 3]
@@ -837,7 +839,7 @@ class _Plan:
                 self.matched[tj] = True
         if by_name:  # a joint with no namesake (a limb the other rig lacks) keeps its rest
             for tj in range(nt):
-                if tj not in self.spans:
+                if tj not in self.namesake:
                     self.matched[tj] = False
         # direction vectors of each bone: tail, and every matched child's head, from its head
         self.vectors: list[tuple[int, list[int]]] = []  # per joint: (-1 = tail, children)
@@ -958,9 +960,8 @@ def _transfer_many(
             h = np.einsum("va,vb->ab", rv[ok] / nr[ok], pv[ok] / nr[ok]) if ok.any() else 0.0
             # ... Kabsch of the unit vectors, pulled towards the material's rotation
             w = _quat.kabsch_batch(h + TWIST_WEIGHT * twist[i].T)
-            if jt in plan.spans:
-                sj, share = plan.spans[jt]
-                w = _quat.kabsch_batch(np.einsum("k,kab->ba", share, rw[sj]))
+            if jt in plan.namesake:  # a carried rig: the namesake's own rotation
+                w = rw[plan.namesake[jt]]
             world[jt] = q.T @ w @ q
         local = np.empty((nt, 3, 3))
         for jt in range(nt):
@@ -973,10 +974,9 @@ def _transfer_many(
         if plan.matched[0]:
             i0 = int(slot[0])
             disp = moved[i0, s] - pts[i0, s]  # the source material under the target root
-            if 0 in plan.spans:
-                sj, share = plan.spans[0]
-                x0 = pts[i0, s]
-                disp = np.einsum("k,ka->a", share, np.einsum("kab,b->ka", rw[sj], x0) + tr[sj]) - x0
+            if 0 in plan.namesake:  # where the namesake bone carries that point
+                sj, x0 = plan.namesake[0], pts[i0, s]
+                disp = rw[sj] @ x0 + tr[sj] - x0
         else:
             disp = np.asarray(pose.translation)
         trans = plan.scale * (q.T @ disp)
@@ -1136,8 +1136,8 @@ def _embedded(
 ) -> Rig:
     """The source's joint tree carried into the target mesh: matched limbs' pivots as
     :func:`retarget_rig` places them, the other joints by ``warp`` (:func:`_affine_warp`);
-    source limbs without a counterpart are left out with their
-    subtrees (never the root's chain)."""
+    source limbs without a counterpart are left out with their subtrees (never the root's
+    chain)."""
     nj = source_rig.n_joints
     pos = np.array(source_rig.joint_positions, dtype=np.float64)
     tail = np.array(source_rig.bone_tails, dtype=np.float64)
@@ -1282,13 +1282,6 @@ def _rerooted(rig: Rig) -> Rig:
         info=dict(rig.info),
         analysis=rig.analysis,
     )
-
-
-def _bone_with_vertices(j: int, parents: list[int], label: np.ndarray) -> int:
-    """``j`` or its nearest ancestor that has vertices in ``label`` (negative: none)."""
-    while j >= 0 and not np.any(label == j):
-        j = parents[j]
-    return j
 
 
 def _subtree_size(parents: np.ndarray, j: int) -> int:
