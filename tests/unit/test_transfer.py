@@ -37,7 +37,8 @@ PROPORTIONS = {
 # went unmatched (the assignment's cost of refusing a pair depended on the partner's length)
 # and the humanoid's right leg was the root bone, with no knee: quadruped look 0.0201, humanoid
 # sit 0.0249. Session 13 (the source's whole joint tree carried into the target): quadruped
-# 0.0060 0.0106 0.0137 0.0115, humanoid the same to 1e-4; the bounds are kept.
+# 0.0060 0.0103 0.0124 0.0098 (rest 0.25 0.24 0.43 0.32), humanoid 0.0061 0.0059 0.0124 0.0065
+# (0.17 0.20 0.22 0.15); the bounds are kept.
 #: Per kind: the worst pose measured + 10%; both under the issue's 2% of the diagonal.
 WORST = {"quadruped": 0.0149, "humanoid": 0.0147}
 #: The issue's floor for every pose, as a fraction of the target's diagonal.

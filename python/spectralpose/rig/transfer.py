@@ -26,12 +26,12 @@ similar skeletons; after that, a pose driven by a skeleton can be transformed").
 4. **Joints the target lacks** (:func:`retarget_rig`, :func:`target_rig`): a target built
    from one mesh has no knees or elbows, one bone for a whole back and its limbs starting at
    the skeleton's branch points. The source's whole joint tree (in the base posture) is
-   carried into it: the pivots of each matched limb along the target limb's chord (the
-   source's rest mesh is rigged from one mesh too, so limbs are compared as built the same
-   way; the pivots keep their offsets from the chord, turned with the limb), every other
-   joint (the spine, details) by an affine map fitted to the matched chords
-   (:func:`_affine_warp`: a longer or taller body is stretched, not only scaled); source
-   limbs without a counterpart are left out. The target's vertices go to the nearest carried
+   carried into it by an affine map of the bodies (:func:`_affine_warp`, fitted to the
+   matched trunk chords and the points where the matched limbs join the body: a longer or
+   taller body is stretched, not only scaled); each matched limb is then stretched along its
+   chord so that its end lands on the target limb's end (the source's rest mesh is rigged
+   from one mesh too, so limbs are compared as built the same way); source limbs without a
+   counterpart are left out. The target's vertices go to the nearest carried
    bone of their own limb (the body before a limb's first pivot to its parent), the others
    to the nearest trunk bone, and the bone-heat weights are recomputed. The rig records the
    source it was carried from (``info["carried_from"]``).
@@ -741,21 +741,6 @@ def _check_match(match: object, source_rig: Rig, target_rig: Rig) -> SkeletonMat
 # --------------------------------------------------------------------------------------------
 
 
-def _swing(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Least rotation taking direction ``a`` to direction ``b`` (3, 3)."""
-    na, nb = np.linalg.norm(a), np.linalg.norm(b)
-    if na < 1e-12 or nb < 1e-12:
-        return np.eye(3)
-    a, b = a / na, b / nb
-    v = np.cross(a, b)
-    c = float(a @ b)
-    if c < -1 + 1e-9:  # opposite: turn about any perpendicular
-        p = np.cross(a, np.eye(3)[np.argmin(np.abs(a))])
-        return _quat.rotvec_to_matrix(np.pi * p / np.linalg.norm(p))
-    k = _quat.skew(v)
-    return np.eye(3) + k + k @ k / (1 + c)
-
-
 def _on_bones(rig: Rig, ch: _Chains, c: int, f: np.ndarray) -> np.ndarray:
     """Rest points at chain fractions ``f`` on the chain's bones (inside the limb, where a
     straight chord may leave a bent one): fraction ``f`` in joint ``k``'s span lies on that
@@ -1036,11 +1021,10 @@ def retarget_rig(
 
     Both rigs' limbs are first located on skeletons built the same way: the source's rest
     mesh is rigged like the target (:func:`~spectralpose.rig.build_rig_from_mesh`), so a limb
-    runs from a branch point to its end on both. Every pivot of a matched limb is carried
-    into the target by the similarity of the limbs' chords (their ends, and across the chord
-    by the size ratio and the matched frames' rotation); the other joints by an affine map
-    fitted to the matched chords. Source limbs with no counterpart are left out, with their
-    subtrees.
+    runs from a branch point to its end on both. Every joint is carried by an affine map of
+    the bodies (:func:`_affine_warp`), and a matched limb's pivots are then moved along its
+    chord in proportion, its end onto the target limb's end. Source limbs with no
+    counterpart are left out, with their subtrees.
 
     Parameters
     ----------
@@ -1090,9 +1074,9 @@ def retarget_rig(
     to_t = {
         int(a): (int(b), bool(r)) for (a, b), r in zip(m_st.chain_pairs, m_st.reversed, strict=True)
     }
-    q = np.asarray(m_st.rotation).T  # source world -> target world directions
-    scale = float(m_st.scale)
     carried_limbs: dict[int, tuple[np.ndarray, int]] = {}  # source limb -> (pivots, target)
+    warp = _affine_warp(m_st, z_ch, t_ch)
+    lin, shift = warp
     for cs in np.flatnonzero(s_ch.limb):
         if int(cs) not in to_z:
             continue
@@ -1107,7 +1091,6 @@ def retarget_rig(
             continue  # the limb holds the root, or runs against the joint tree: keep it
         za, zb = z_ch.chord[cz]
         ta, tb = t_ch.chord[ct]
-        rot = _swing(q @ (zb - za), tb - ta) @ q
         zlen = float(np.linalg.norm(zb - za))
         tlen = float(np.linalg.norm(tb - ta))
         if zlen < 1e-12 or tlen < 1e-12:
@@ -1115,12 +1098,11 @@ def retarget_rig(
         axis_z = (zb - za) / zlen
         piv = source_rig.joint_positions[list(s_ch.chains[cs])]
         f = (piv - za) @ axis_z / zlen  # along the chord, in chord lengths
-        perp = (piv - za) - np.outer(f * zlen, axis_z)
-        # off the chord as in the source (a tail curls up from the rump, then hangs down),
-        # turned with the limb (arms in a T or an A)
-        mapped = ta + np.outer(f, tb - ta) + scale * perp @ rot.T
+        # the limb's root moves with the body (the trunk's warp), its end to the target limb's
+        # end, the pivots between in proportion along the chord; their offsets from the chord
+        # go with the warp (a tail curls up from the rump, then hangs down)
+        mapped = piv @ lin.T + shift + np.outer(f, tb - (zb @ lin.T + shift))
         carried_limbs[int(cs)] = (np.vstack([mapped, tb[None]]), int(ct))
-    warp = _affine_warp(m_st, z_ch, t_ch)
     return _embedded(source_rig, s_ch, carried_limbs, warp, target_rig, t_ch, max_influences, key)
 
 
@@ -1217,11 +1199,12 @@ WARP_RIDGE = 0.05
 
 
 def _affine_warp(m: SkeletonMatch, z_ch: _Chains, t_ch: _Chains) -> tuple[np.ndarray, np.ndarray]:
-    """An affine map ``x_t = B x_s + c`` from the source's rest to the target's, fitted to the
-    points along the matched chains' chords (:data:`N_SAMPLES` each; chains of ``m``, a match
-    of the source's one-mesh rig ``z`` to the target), ridge-regularized towards the inverse of
-    the matched frames' similarity (:data:`WARP_RIDGE`): a body longer or taller than the
-    source's is stretched, not only scaled."""
+    """An affine map ``x_t = B x_s + c`` of the bodies from the source's rest to the target's,
+    fitted to the points along the matched trunk chords (:data:`N_SAMPLES` each) and the
+    points where the matched limbs start (chains of ``m``, a match of the source's one-mesh
+    rig ``z`` to the target; a limb's length says nothing of the body's), ridge-regularized
+    towards the inverse of the matched frames' similarity (:data:`WARP_RIDGE`): a body longer
+    or taller than the source's is stretched, not only scaled."""
     pm = np.asarray(m.point_map)
     b0 = np.linalg.inv(pm[:, :3])
     f = np.linspace(0.0, 1.0, N_SAMPLES)
@@ -1229,6 +1212,8 @@ def _affine_warp(m: SkeletonMatch, z_ch: _Chains, t_ch: _Chains) -> tuple[np.nda
     for (cz, ct), r in zip(m.chain_pairs, m.reversed, strict=True):
         a = _along(z_ch.chord[int(cz)], f)
         b = _along(t_ch.chord[int(ct)], f)
+        if z_ch.limb[int(cz)]:  # a limb tells where it joins the body, not the body's shape
+            a, b = a[:1], b[:1]
         xs.append(a)
         xt.append(b[::-1] if r else b)
     c0 = -b0 @ pm[:, 3]
