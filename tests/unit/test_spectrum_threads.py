@@ -97,9 +97,16 @@ def test_row_split_products_match_numpy():
     a = np.asfortranarray(rng.standard_normal((1001, 37)))
     c = rng.standard_normal((37, 5))
     with RowSplit(1001, 3) as rows:
-        assert [s.stop - s.start for s in rows.parts] == [334, 333, 334]
+        # contiguous, starting at multiples of ROW_ALIGN (64), as even as that allows
+        assert [s.stop - s.start for s in rows.parts] == [320, 320, 361]
+        assert all(s.start % parallel.ROW_ALIGN == 0 for s in rows.parts)
         np.testing.assert_allclose(rows.mul(a, c), a @ c, rtol=1e-13)
-        np.testing.assert_allclose(rows.reduce(lambda s: a[s].T @ a[s]), a.T @ a, rtol=1e-12)
+        # a sum in another order: rounding relative to the entries' scale (a cancelled entry
+        # carries the same absolute error)
+        gram = a.T @ a
+        np.testing.assert_allclose(
+            rows.reduce(lambda s: a[s].T @ a[s]), gram, rtol=1e-12, atol=1e-13 * np.abs(gram).max()
+        )
         # output sharing rows with the input (the thick restart writes q[:, :keep] from q)
         expect = a[:, :5] @ c[:5, :4]
         rows.mul(a[:, :5], c[:5, :4], out=a[:, :4])
@@ -163,7 +170,7 @@ def test_worker_pools_cap_each_worker(no_budget, monkeypatch):
     assert blas and all(p["num_threads"] == 1 for p in blas), blas
 
 
-@pytest.mark.parametrize("threads", [1, 3])
+@pytest.mark.parametrize("threads", [1, 2, 3, 5])
 def test_row_split_products_have_numpys_bits(threads):
     """``mul`` gives ``a @ c``'s exact bits, into a Fortran-ordered output too. A Fortran ``out``
     handed to ``np.matmul`` makes BLAS compute the transposed product, whose rounding differs

@@ -122,6 +122,11 @@ def spectrum_threads(n_rows: int, requested: int | None = None) -> int:
     return max(1, min(want, n_rows // MIN_ROWS_PER_THREAD))
 
 
+#: Row parts of :class:`RowSplit` start at multiples of this (a multiple of every BLAS
+#: micro-kernel's row unrolling: 4, 8, 16 or 32).
+ROW_ALIGN = 64
+
+
 class RowSplit:
     """Dense products over the rows of tall matrices, split in ``threads`` contiguous parts.
 
@@ -133,7 +138,14 @@ class RowSplit:
 
     def __init__(self, n_rows: int, threads: int) -> None:
         self.threads = max(1, int(threads))
-        edges = np.linspace(0, n_rows, self.threads + 1).round().astype(int)
+        # parts start at multiples of ROW_ALIGN rows: BLAS's micro-kernels then see the same
+        # row groups in a part as in the whole product (a part starting at row 513 of a
+        # 1538-row product took other rounding on a Haswell OpenBLAS: 3.6e-14)
+        edges = (np.linspace(0, n_rows, self.threads + 1) / ROW_ALIGN).round().astype(int)
+        edges = np.minimum(edges * ROW_ALIGN, n_rows)
+        edges[-1] = n_rows
+        edges = np.unique(edges)
+        self.threads = max(1, edges.size - 1)
         self.parts = [slice(int(a), int(b)) for a, b in itertools.pairwise(edges)]
         self._pool = (
             ThreadPoolExecutor(self.threads - 1, thread_name_prefix="spectralpose-rows")
