@@ -274,12 +274,16 @@ def rank_fusion(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 #: apart by >= 10 degrees in some pose, tests/realdata/_cragl_labels.py), from the default
 #: analysis. Measured (benchmarks/RESULTS.md, "Rigidity map against the turning-bones label"):
 #: cylinder 0.871 / 0.892 / 0.889, cube 0.829 / 0.603 / 0.767, cheburashka 0.654 / 0.458 /
-#: 0.587. Floors: those less 0.05 (the cube's figures move by up to 0.1 with the vertex order,
-#: see test_cube_auc_over_vertex_orders: its range floor sits 0.07 under). Issue target 0.85:
-#: met by both signals on the cylinder only; the cheburashka residual is below chance.
+#: 0.587. Floors: those less 0.05, but the cube's: its figures fall in two clusters as
+#: near-tied sign patterns go one way or the other (range AUC ~0.80 or 0.75-0.76 over vertex
+#: orders, test_cube_auc_over_vertex_orders), and the BLAS's rounding on the machine picks
+#: the cluster too: 0.751 / 0.617 / 0.721 on an AMD EPYC (OpenBLAS Haswell kernels, session
+#: 13), 0.829 / 0.603 / 0.767 on the Intel Xeon it was measured on; the cube's floors sit
+#: 0.05 under the lower cluster. Issue target 0.85: met by both signals on the cylinder only;
+#: the cheburashka residual is below chance.
 CRAGL_TURNING_FLOORS = {
     "cylinder": (0.82, 0.84, 0.84),
-    "cube": (0.76, 0.55, 0.71),
+    "cube": (0.70, 0.55, 0.67),
     "cheburashka": (0.60, 0.40, 0.53),
 }
 
