@@ -62,6 +62,13 @@ def horse() -> tuple[list, Rig]:
 
 
 @cache
+def horse_poses() -> tuple:
+    """The horse rig's fit of each of its poses (the reference first)."""
+    meshes, rig = horse()
+    return tuple(rig.fit_pose(p) for p in range(len(meshes)))
+
+
+@cache
 def camel() -> tuple[Rig, np.ndarray]:
     root = require_data("sumner_deftransfer/camel-poses/camel-reference.obj")
     with warnings.catch_warnings():
@@ -83,7 +90,7 @@ def test_cycle_horse_camel_horse():
     back = sp.match_skeletons(rig_c, rig_h)
     errors, ratios = [], []
     for p in range(1, len(meshes)):
-        pose = rig_h.fit_pose(p)
+        pose = horse_poses()[p]
         cycled = sp.transfer_pose(rig_c, sp.transfer_pose(rig_h, pose, rig_c, there), rig_h, back)
         truth = meshes[p].vertices / np.sqrt(meshes[p].area / meshes[0].area)
         e = rigid_error(rig_h.deform(cycled), truth) / rig_h.diagonal
@@ -110,7 +117,7 @@ def test_the_horse_onto_its_own_mesh_rigged_from_one_mesh_lands_on_its_poses():
     """Ground truth on a real character: the target is the horse's reference mesh rigged
     from that one mesh (no poses), so its true transferred poses are the horse's own."""
     meshes, rig_h = horse()
-    poses = [rig_h.fit_pose(p) for p in range(len(meshes))]
+    poses = list(horse_poses())
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         target = target_rig(rig_h, meshes[0], source_poses=poses)
@@ -143,7 +150,7 @@ STRETCHED = {(1.0, 1.25, 1.0): (0.0125, 0.2), (1.2, 0.85, 0.9): (0.0141, 0.23)}
 @pytest.mark.parametrize("stretch", sorted(STRETCHED))
 def test_the_horse_onto_a_horse_of_other_proportions_lands_on_its_true_poses(stretch):
     meshes, rig_h = horse()
-    poses = [rig_h.fit_pose(p) for p in range(len(meshes))]
+    poses = list(horse_poses())
     s = np.diag(stretch)
     truth_rig = Rig(
         rig_h.rest_vertices @ s,
