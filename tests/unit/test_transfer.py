@@ -22,7 +22,7 @@ import spectralpose as sp
 from spectralpose import samples
 from spectralpose.errors import RigError, SkeletonMatchError
 from spectralpose.rig import Pose, Rig, _quat, interpolate
-from spectralpose.rig.transfer import _posed, relative_pose
+from spectralpose.rig.transfer import _fingerprint, _is_carried, _posed, relative_pose
 from spectralpose.samples import FigureProportions, articulated_figure, figure_pose_names
 
 #: The other build of each kind: every proportion changed at once, by 15-30%.
@@ -38,14 +38,14 @@ PROPORTIONS = {
 # and the humanoid's right leg was the root bone, with no knee: quadruped look 0.0201, humanoid
 # sit 0.0249. Session 13 (the source's whole joint tree carried into the target): quadruped
 # 0.0060 0.0103 0.0124 0.0098 (rest 0.25 0.24 0.43 0.32), humanoid 0.0061 0.0059 0.0124 0.0065
-# (0.17 0.20 0.22 0.15); the bounds are kept.
+# (0.17 0.20 0.22 0.15).
 #: Per kind: the worst pose measured + 10%; both under the issue's 2% of the diagonal.
-WORST = {"quadruped": 0.0149, "humanoid": 0.0147}
+WORST = {"quadruped": 0.0137, "humanoid": 0.0137}
 #: The issue's floor for every pose, as a fraction of the target's diagonal.
 ISSUE_WORST = 0.02
 #: Every pose: at most this fraction of the untransferred (rest pose) error; measured worst
-#: 0.47 (quadruped look), 0.28 (humanoid wave); + 10%.
-RATIO = 0.52
+#: 0.43 (quadruped look), 0.22 (humanoid sit); + 10%.
+RATIO = 0.47
 
 
 def truth_rig(fig: samples.ArticulatedFigure) -> Rig:
@@ -186,6 +186,25 @@ def test_retarget_gives_the_target_the_sources_knees():
     w = retargeted.weights
     np.testing.assert_allclose(np.asarray(w.sum(axis=1)).ravel(), 1, atol=1e-9)
     assert w.data.min() >= 0
+
+
+def test_a_carried_rig_takes_each_namesakes_rotation_and_no_other_rig_does():
+    source, _, carried = rigs("quadruped")
+    src, tgt = figures("quadruped")
+    # the whole tree is carried (spine and tail included), recorded with the source's print
+    assert set(carried.joint_names) == set(source.joint_names)
+    assert carried.info["carried_from"] == _fingerprint(source)
+    m = sp.match_skeletons(source, carried)
+    q = np.asarray(m.rotation)
+    pose = truth_pose(src[3])
+    ws, _ = source.world_transforms(pose)
+    wt, _ = carried.world_transforms(sp.transfer_pose(source, pose, carried, m))
+    index = {n: i for i, n in enumerate(source.joint_names)}
+    for j, name in enumerate(carried.joint_names):  # world rotations conjugated, bone by bone
+        np.testing.assert_allclose(wt[j], q.T @ ws[index[name]] @ q, atol=1e-9)
+    # another rig with the same joint names (the other build's exact rig) is not its source
+    other = truth_rig(tgt[0])
+    assert other.joint_names == source.joint_names and not _is_carried(other, carried)
 
 
 def test_too_different_skeletons_are_refused_naming_the_limbs():

@@ -932,6 +932,9 @@ def _transfer_many(
         twist = _quat.kabsch_batch(np.swapaxes(lin[:, :s].sum(axis=1), -1, -2))
         world = np.broadcast_to(np.eye(3), (nt, 3, 3)).copy()
         for i, jt in enumerate(on.tolist()):
+            if jt in plan.namesake:  # a carried rig: the namesake's own rotation
+                world[jt] = q.T @ rw[plan.namesake[jt]] @ q
+                continue
             head0, head1 = pts[i, s], moved[i, s]
             rest_v = [pts[i, s + 1] - head0]
             posed_v = [moved[i, s + 1] - head1]
@@ -945,8 +948,6 @@ def _transfer_many(
             h = np.einsum("va,vb->ab", rv[ok] / nr[ok], pv[ok] / nr[ok]) if ok.any() else 0.0
             # ... Kabsch of the unit vectors, pulled towards the material's rotation
             w = _quat.kabsch_batch(h + TWIST_WEIGHT * twist[i].T)
-            if jt in plan.namesake:  # a carried rig: the namesake's own rotation
-                w = rw[plan.namesake[jt]]
             world[jt] = q.T @ w @ q
         local = np.empty((nt, 3, 3))
         for jt in range(nt):
