@@ -22,7 +22,13 @@ import spectralpose as sp
 from spectralpose import samples
 from spectralpose.errors import RigError, SkeletonMatchError
 from spectralpose.rig import Pose, Rig, _quat, interpolate
-from spectralpose.rig.transfer import _fingerprint, _is_carried, _posed, relative_pose
+from spectralpose.rig.transfer import (
+    _fingerprint,
+    _is_carried,
+    _posed,
+    absolute_pose,
+    relative_pose,
+)
 from spectralpose.samples import FigureProportions, articulated_figure, figure_pose_names
 
 #: The other build of each kind: every proportion changed at once, by 15-30%.
@@ -195,7 +201,10 @@ def test_a_carried_rig_takes_each_namesakes_rotation_and_no_other_rig_does():
     assert set(carried.joint_names) == set(source.joint_names)
     assert carried.info["carried_from"] == _fingerprint(source)
     m = sp.match_skeletons(source, carried)
-    q = np.asarray(m.rotation)
+    u = np.asarray(carried.info["carried_rotation"])  # the warp's rotation, source -> target
+    np.testing.assert_allclose(u @ u.T, np.eye(3), atol=1e-12)
+    assert np.linalg.det(u) > 0
+    q = u.T
     pose = truth_pose(src[3])
     ws, _ = source.world_transforms(pose)
     wt, _ = carried.world_transforms(sp.transfer_pose(source, pose, carried, m))
@@ -270,6 +279,32 @@ def test_a_source_rested_in_a_pose_is_carried_from_the_pose_the_target_stands_in
         for r, f in zip(rel[1:], tgt[1:], strict=True)
     ]
     assert np.mean(off) > 2 * np.mean(errors), (off, errors)
+
+
+@pytest.mark.parametrize(("kind", "base"), [("quadruped", "gallop"), ("humanoid", "star")])
+def test_poses_carried_back_to_the_source_return_to_themselves(kind, base):
+    # a rig carried from a source rested in a gallop, in the source's standing posture: each
+    # pose there and back (the carried rig's poses onto the rig it came from) is the pose it
+    # was, bone for bone, relative to the gallop the source rests in
+    src, _ = figures(kind)
+    truth, one_mesh, _ = rigs(kind)
+    names = figure_pose_names(kind)  # type: ignore[arg-type]
+    poses = [truth.rest_pose()] + [truth_pose(a) for a in src[1:]]
+    b = poses[names.index(base)]
+    source = _posed(truth, b)
+    rel = [relative_pose(truth, b, p) for p in poses]
+    target = sp.retarget_rig(source, one_mesh, source_poses=rel)
+    assert target.info["carried_base"] is rel[0]
+    there = sp.match_skeletons(source, target, source_poses=rel)
+    back = sp.match_skeletons(target, source)
+    diag = source.diagonal
+    for r in rel[1:]:
+        moved = sp.transfer_pose(target, sp.transfer_pose(source, r, target, there), source, back)
+        err = np.linalg.norm(source.deform(moved) - source.deform(r), axis=1).max() / diag
+        assert err <= 1e-9, err  # one frame rotation both ways (info["carried_rotation"])
+    # relative_pose and absolute_pose undo each other
+    again = absolute_pose(truth, b, relative_pose(truth, b, poses[1]))
+    np.testing.assert_allclose(truth.deform(again), truth.deform(poses[1]), atol=1e-9 * diag)
 
 
 def test_rest_goes_to_rest_and_the_match_is_reused():

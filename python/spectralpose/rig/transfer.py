@@ -438,15 +438,15 @@ def _samples(ch: _Chains, frame: _Frame) -> np.ndarray:
 def _assign(
     s_smp: np.ndarray,
     t_smp: np.ndarray,
-    s_ch: _Chains,
-    t_ch: _Chains,
+    s_limb: np.ndarray,
+    t_limb: np.ndarray,
     s_len: np.ndarray,
     t_len: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
     """Optimal chain pairs under the current alignment: (pairs (C, 2), reversed, costs, total)."""
     fwd = np.linalg.norm(s_smp[:, None] - t_smp[None], axis=3).mean(axis=2)
     back = np.linalg.norm(s_smp[:, None] - t_smp[None, :, ::-1], axis=3).mean(axis=2)
-    limbs = s_ch.limb[:, None] & t_ch.limb[None, :]
+    limbs = s_limb[:, None] & t_limb[None, :]
     # a limb hangs from its attachment: never reversed, and held in another rest posture
     # (arms in a T or an A): compared turned about its attachment onto the other's direction,
     # the turn costing ANGLE_WEIGHT per radian
@@ -455,11 +455,11 @@ def _assign(
     swung, angle = _swung_distance(s_smp, t_smp)
     turned = swung + ANGLE_WEIGHT * angle * scale
     fwd = np.where(limbs, np.minimum(fwd, turned), fwd)
-    back[s_ch.limb[:, None] | t_ch.limb[None, :]] = np.inf
+    back[s_limb[:, None] | t_limb[None, :]] = np.inf
     rev = back < fwd
     dist = np.minimum(fwd, back)
     rel = dist / np.maximum(scale, 1e-12)
-    same_kind = s_ch.limb[:, None] == t_ch.limb[None, :]
+    same_kind = s_limb[:, None] == t_limb[None, :]
     # a chain left unmatched costs the tolerance times its length (see ``total``); a pair saves
     # (tolerance - rel) times the pair's mean length over leaving both chains out, a refused
     # pair saves nothing (so the cost of refusing never depends on the partner's length)
@@ -532,7 +532,7 @@ def _aligned_assignment(
     ``x @ rotation.T + shift``."""
     best: tuple | None = None
     for m in _proper_permutations():
-        res = _assign(s_smp, t_smp0 @ m.T, s_ch, t_ch, s_len, t_len)
+        res = _assign(s_smp, t_smp0 @ m.T, s_ch.limb, t_ch.limb, s_len, t_len)
         if best is None or res[3] < best[2][3] - 1e-12:
             best = (m, np.zeros(3), res)
     assert best is not None
@@ -542,12 +542,78 @@ def _aligned_assignment(
         if pairs.shape[0] == 0:
             break
         new_rot, new_shift = _fit_pairs(s_smp, t_smp0, pairs, rev)
-        new = _assign(s_smp, t_smp0 @ new_rot.T + new_shift, s_ch, t_ch, s_len, t_len)
+        new = _assign(s_smp, t_smp0 @ new_rot.T + new_shift, s_ch.limb, t_ch.limb, s_len, t_len)
         rot, shift = new_rot, new_shift  # the fit of the pairs kept
         if new[3] > res[3] + 1e-12:
             break
         res = new
-    return rot, shift, res
+    return rot, shift, _leftovers(s_smp, t_smp0 @ rot.T + shift, s_ch, t_ch, s_len, t_len, res)
+
+
+def _leftovers(
+    s_smp: np.ndarray,
+    t_smp: np.ndarray,
+    s_ch: _Chains,
+    t_ch: _Chains,
+    s_len: np.ndarray,
+    t_len: np.ndarray,
+    res: tuple,
+) -> tuple:
+    """``res`` (an assignment under the rigid alignment) with chains it left unmatched paired
+    among themselves under an affine map of the bodies fitted to its pairs
+    (:func:`_affine_pairs`): a camel, taller than a horse, carries its rump and the tail
+    hanging from it higher than the rigid fit of the legs and neck puts the horse's. The
+    pairs already made stay as they are; a new pair must pass the same tolerance."""
+    pairs, rev, costs, total = res
+    free_s = np.setdiff1d(np.arange(s_smp.shape[0]), pairs[:, 0])
+    free_t = np.setdiff1d(np.arange(t_smp.shape[0]), pairs[:, 1])
+    if pairs.shape[0] == 0 or free_s.size == 0 or free_t.size == 0:
+        return res
+    lin, off = _affine_pairs(s_smp, t_smp, pairs, rev, t_ch)
+    more = _assign(
+        s_smp[free_s],
+        t_smp[free_t] @ lin.T + off,
+        s_ch.limb[free_s],
+        t_ch.limb[free_t],
+        s_len[free_s],
+        t_len[free_t],
+    )
+    if more[0].shape[0] == 0:
+        return res
+    add = np.stack([free_s[more[0][:, 0]], free_t[more[0][:, 1]]], axis=1)
+    scale = 0.5 * (s_len[add[:, 0]] + t_len[add[:, 1]])
+    gain = float(((MATCH_TOLERANCE - more[2]) * scale).sum())  # what the new pairs save
+    return (
+        np.concatenate([pairs, add]),
+        np.concatenate([rev, more[1]]),
+        np.concatenate([costs, more[2]]),
+        total - gain,
+    )
+
+
+def _affine_pairs(
+    s_smp: np.ndarray, t_smp: np.ndarray, pairs: np.ndarray, rev: np.ndarray, t_ch: _Chains
+) -> tuple[np.ndarray, np.ndarray]:
+    """Affine least-squares map ``x_s = A x_t + c`` of the matched chains' target samples onto
+    the source's (a trunk's every sample, a limb's first: where it joins the body), ridge-
+    regularized towards the identity (:data:`WARP_RIDGE`); the identity when it would fold."""
+    xs, xt = [], []
+    for (cs, ct), r in zip(pairs, rev, strict=True):
+        a, b = s_smp[int(cs)], t_smp[int(ct)][::-1] if r else t_smp[int(ct)]
+        if t_ch.limb[int(ct)]:
+            a, b = a[:1], b[:1]
+        xs.append(a)
+        xt.append(b)
+    x_s, x_t = np.concatenate(xs), np.concatenate(xt)
+    ms, mt = x_s.mean(axis=0), x_t.mean(axis=0)
+    ds, dt = x_s - ms, x_t - mt
+    mu = WARP_RIDGE * float(np.einsum("na,na->", dt, dt))
+    if x_t.shape[0] < 4 or mu <= 1e-12:  # too few points to say anything of proportions
+        return np.eye(3), np.zeros(3)
+    lin = np.linalg.solve(dt.T @ dt + mu * np.eye(3), dt.T @ ds + mu * np.eye(3)).T
+    if np.linalg.det(lin) <= 0:
+        return np.eye(3), np.zeros(3)
+    return lin, ms - lin @ mt
 
 
 def _fit_pairs(
@@ -785,11 +851,11 @@ class _Plan:
     instead, and a joint without one keeps its rest."""
 
     def __init__(
-        self, source_rig: Rig, target_rig: Rig, match: SkeletonMatch, carried: bool = False
+        self, source_rig: Rig, target_rig: Rig, match: SkeletonMatch, carried: str | None = None
     ) -> None:
         from scipy.spatial import cKDTree
 
-        # the match's chains (the source may be in its base posture, see _rebased)
+        # the match's chains (the source may be in its base posture, see _rebased_on)
         s_ch = _chain_geometry(source_rig, match.source_chains, match.source_limb)
         t_ch = _chain_geometry(target_rig, match.target_chains, match.target_limb)
         nt = target_rig.n_joints
@@ -813,19 +879,14 @@ class _Plan:
         for tj, n in enumerate(target_rig.joint_names):
             if n in by_name:  # the same joint tree: each bone takes its namesake's rotation
                 self.namesake[tj] = by_name[n]
-        t_limb = {j for c, ch in enumerate(t_ch.chains) if t_ch.limb[c] for j in ch}
         pm = np.asarray(match.point_map)
         for tj in range(nt):
-            if not self.matched[tj] and (tj not in t_limb or tj in self.namesake):
+            if not self.matched[tj]:
                 # trunk (or a namesake off the matched chains): through the aligned frames
                 h, t = target_rig.joint_positions[tj], target_rig.bone_tails[tj]
                 inner[tj] = (h + u[:, None] * (t - h)) @ pm[:, :3].T + pm[:, 3]
                 head_tail[tj] = np.stack([h, t]) @ pm[:, :3].T + pm[:, 3]
                 self.matched[tj] = True
-        if by_name:  # a joint with no namesake (a limb the other rig lacks) keeps its rest
-            for tj in range(nt):
-                if tj not in self.namesake:
-                    self.matched[tj] = False
         # direction vectors of each bone: tail, and every matched child's head, from its head
         self.vectors: list[tuple[int, list[int]]] = []  # per joint: (-1 = tail, children)
         parents = np.asarray(target_rig.parents)
@@ -844,6 +905,10 @@ class _Plan:
         )
         self.weights = (avg @ source_rig.weights).toarray().reshape(nt, pts.shape[1], -1)
         self.q = np.asarray(match.rotation)
+        if carried == "there":  # world rotation target -> source (q), as the rig was carried
+            self.q = np.asarray(target_rig.info["carried_rotation"]).T
+        elif carried == "back":
+            self.q = np.asarray(source_rig.info["carried_rotation"])
         self.scale = float(match.scale)
         self.target_parents = parents
 
@@ -873,29 +938,50 @@ def transfer_pose(
     """
     m = _check_match(match, source_rig, target_rig)
     source_rig.check_pose(pose_s)
-    based, poses = _rebased(source_rig, [pose_s], m)
-    plan = _Plan(based, target_rig, m, _is_carried(source_rig, target_rig))
-    return _transfer_many(based, poses, target_rig, plan)[0]
+    return _planned(source_rig, [pose_s], target_rig, m)[0]
 
 
 def _is_carried(source_rig: Rig, target_rig: Rig) -> bool:
-    """Whether ``target_rig``'s skeleton was carried from ``source_rig`` (:func:`retarget_rig`).
-
-    Only that way round: carried back (the camel's poses onto the horse it was carried from)
-    the source's limbs the target lacks (the horse's tail) would keep their rest, where
-    following the material under them keeps them closer (cycle horse -> camel -> horse 6.3%
-    against 2.8% of the diagonal)."""
+    """Whether ``target_rig``'s skeleton was carried from ``source_rig`` (:func:`retarget_rig`)."""
     return target_rig.info.get("carried_from") == _fingerprint(source_rig)
 
 
-def _rebased(source_rig: Rig, poses: Sequence[Pose], m: SkeletonMatch) -> tuple[Rig, list[Pose]]:
-    """The source rig in the match's base posture and ``poses`` relative to it (the rig and
-    the poses as they are when the match was made at the source's rest)."""
-    if m.source_base is None:
+def _carried(source_rig: Rig, target_rig: Rig, m: SkeletonMatch) -> str | None:
+    """How the two rigs share a joint tree: ``"there"`` (the target was carried from the
+    source), ``"back"`` (the source from the target, and the match pairs the source at its
+    rest), or None. Namesakes then copy their world rotations (:class:`_Plan`)."""
+    if _is_carried(source_rig, target_rig):
+        return "there"
+    if _is_carried(target_rig, source_rig) and m.source_base is None:
+        return "back"
+    return None
+
+
+def _planned(
+    source_rig: Rig, poses: Sequence[Pose], target_rig: Rig, m: SkeletonMatch
+) -> list[Pose]:
+    """:func:`transfer_pose` of each of ``poses``, the plan made once."""
+    way = _carried(source_rig, target_rig, m)
+    if way == "there":  # the target's rest stands for the posture it was carried from
+        based, rel = _rebased_on(source_rig, poses, target_rig.info.get("carried_base"))
+    else:
+        based, rel = _rebased_on(source_rig, poses, m.source_base)
+    out = _transfer_many(based, rel, target_rig, _Plan(based, target_rig, m, way))
+    base = source_rig.info.get("carried_base") if way == "back" else None
+    if base is None:
+        return out
+    # back onto the rig the source was carried from: its poses are relative to that posture
+    return [absolute_pose(target_rig, base, p) for p in out]
+
+
+def _rebased_on(
+    source_rig: Rig, poses: Sequence[Pose], base: Pose | None
+) -> tuple[Rig, list[Pose]]:
+    """The source rig re-rested in ``base`` and ``poses`` relative to it (the rig and the
+    poses as they are when the match was made in that posture)."""
+    if base is None:
         return source_rig, list(poses)
-    return _posed(source_rig, m.source_base), [
-        relative_pose(source_rig, m.source_base, p) for p in poses
-    ]
+    return _posed(source_rig, base), [relative_pose(source_rig, base, p) for p in poses]
 
 
 def relative_pose(rig: Rig, base: Pose, pose: Pose) -> Pose:
@@ -910,6 +996,23 @@ def relative_pose(rig: Rig, base: Pose, pose: Pose) -> Pose:
     local[child] = np.einsum("jba,jbc->jac", world[par[child]], world[child])
     root = int(np.flatnonzero(~child)[0])
     return Pose(_quat.from_matrix(local), pk[root] - pb[root], rig.joint_names)
+
+
+def absolute_pose(rig: Rig, base: Pose, rel: Pose) -> Pose:
+    """The inverse of :func:`relative_pose`: ``rel``, a pose of ``rig`` re-rested in ``base``,
+    as a pose of ``rig`` (every bone's world motion ``rel``'s after ``base``'s)."""
+    wb, _ = rig.world_transforms(base)
+    wr, _ = rig.world_transforms(rel)  # world rotations compose the same on either rest
+    world = np.einsum("jab,jbc->jac", wr, wb)
+    local = world.copy()
+    par = np.asarray(rig.parents)
+    child = par >= 0
+    local[child] = np.einsum("jba,jbc->jac", world[par[child]], world[child])
+    return Pose(
+        _quat.from_matrix(local),
+        np.asarray(base.translation) + np.asarray(rel.translation),
+        rig.joint_names,
+    )
 
 
 def _transfer_many(
@@ -987,9 +1090,7 @@ def transfer_animation(
             "anim_s: an animation of another rig (joint names differ); pass one of source_rig"
         )
     m = _check_match(match, source_rig, target_rig)
-    based, frames = _rebased(source_rig, [anim_s.pose(f) for f in range(anim_s.n_frames)], m)
-    plan = _Plan(based, target_rig, m, _is_carried(source_rig, target_rig))
-    poses = _transfer_many(based, frames, target_rig, plan)
+    poses = _planned(source_rig, [anim_s.pose(f) for f in range(anim_s.n_frames)], target_rig, m)
     rot = np.stack([p.rotations for p in poses])
     for f in range(1, rot.shape[0]):
         flip = np.sum(rot[f] * rot[f - 1], axis=1) < 0
@@ -1056,12 +1157,14 @@ def retarget_rig(
             raise RigError(f"{name}: expected a Rig (got {type(rig).__name__})")
     target_rig = _rerooted(target_rig)
     key = _fingerprint(source_rig)  # before the source is re-rested in a pose
+    base: Pose | None = None
     if source_poses is not None:
         direct = match_skeletons(source_rig, target_rig, source_poses=source_poses)
         if direct.source_posture >= 0:
             # a pose of the source stands like the target: its limbs and pivots are carried
             # from that posture (a knee bent in the source's rest would bow a straight leg)
-            source_rig = _posed(source_rig, source_poses[direct.source_posture])
+            base = source_poses[direct.source_posture]
+            source_rig = _posed(source_rig, base)
     s0 = build_rig_from_mesh(
         Mesh.from_arrays(source_rig.rest_vertices, source_rig.faces, name="source rest"),
         max_influences=max_influences,
@@ -1104,7 +1207,13 @@ def retarget_rig(
         # go with the warp (a tail curls up from the rump, then hangs down)
         mapped = piv @ lin.T + shift + np.outer(f, tb - (zb @ lin.T + shift))
         carried_limbs[int(cs)] = (np.vstack([mapped, tb[None]]), int(ct))
-    return _embedded(source_rig, s_ch, carried_limbs, warp, target_rig, t_ch, max_influences, key)
+    rig = _embedded(source_rig, s_ch, carried_limbs, warp, target_rig, t_ch, max_influences, key)
+    rig.info["carried_base"] = base  # the source's posture the target's rest stands for
+    # the bodies' relative orientation (the warp's rotation, source -> target): both ways
+    # round, namesakes' rotations are conjugated by it, so there and back is the identity
+    u, _, vt = np.linalg.svd(lin)
+    rig.info["carried_rotation"] = u @ vt
+    return rig
 
 
 def _embedded(
