@@ -29,21 +29,24 @@ from tests.conftest import require_data
 
 pytestmark = pytest.mark.realdata
 
-# Measured with this file (benchmarks/RESULTS.md, "Pose transfer", session 13): cycle horse ->
-# camel -> horse per pose 0.0338 0.0329 0.0322 0.0302 0.0226 0.0265 0.0344 0.0229 0.0202 0.0195,
-# mean 0.0275 (session 12: 0.0309, before the horse's whole joint tree was carried into the
-# camel; the horse's rest pose is 0.054-0.114 off; its own rig 0.009-0.013). The issue's
-# target (mean <= 2%) is NOT met: the horse's tail finds no counterpart (the camel's is at rel
-# 0.54) and keeps its rest there, and the way back re-estimates the horse's rotations from the
-# camel's material. Bounds: measured + 10%.
-CYCLE_MEAN = 0.0305
-CYCLE_WORST = 0.038
-#: Every pose's cycle error over its rest-pose error: measured 0.18-0.42; + 10%.
-CYCLE_RATIO = 0.47
-#: Sumner's markers on matched horse limbs (63 of 124) whose camel vertex lies on the
-#: counterpart limb: measured 0.94 (session 12: 0.78, when the camel kept its own limb extents;
-#: the others on the camel's trunk), none on another limb; bound: measured - 0.06.
-MARKER_FLOOR = 0.88
+# Measured with this file (benchmarks/RESULTS.md, "Pose transfer", session 14): cycle horse ->
+# camel -> horse per pose 0.0112 0.0093 0.0112 0.0078 0.0094 0.0092 0.0118 0.0100 0.0093
+# 0.0074, mean 0.0096 (session 13: 0.0275, the horse's tail unmatched and the way back
+# re-estimating every rotation from the camel's material; the horse's rest pose is
+# 0.054-0.114 off; its own rig 0.009-0.013). The camel's tail is paired now (under an affine
+# map of the bodies) and the camel's rig, carried from the horse's, gives each horse bone its
+# namesake's rotation back. Bounds: measured + 10%.
+CYCLE_MEAN = 0.0106
+CYCLE_WORST = 0.013
+#: Every pose's cycle error over its rest-pose error: measured 0.08-0.19; + 10%.
+CYCLE_RATIO = 0.21
+#: Sumner's markers on matched horse limbs (81 of 124) whose camel vertex lies on the
+#: counterpart limb: measured 0.80 (session 13: 0.94 of 63, the horse's tail unmatched then;
+#: its 18 markers: 6 on the camel's tail, 8 on its trunk, 4 on a hind leg: the horse rig's
+#: tail bones own the buttocks, the camel's hind legs do); bound: measured - 0.06.
+MARKER_FLOOR = 0.74
+#: ... and on another camel limb: measured 0.049 (those 4 of the tail's); bound: + 0.01.
+MARKER_ELSEWHERE = 0.06
 
 
 @cache
@@ -226,7 +229,14 @@ def test_limbs_map_as_sumners_markers_say():
     )
     assert ok.sum() >= 20
     assert hits.mean() >= MARKER_FLOOR
-    assert swapped.mean() == 0.0
+    assert swapped.mean() <= MARKER_ELSEWHERE
+    # no limb swapped: each horse limb's markers land on its counterpart more than on any
+    # other camel limb (the few elsewhere lie where a limb's skin meets the body)
+    for a in np.unique(chain_of[0][h[ok]]):
+        got = chain_of[1][c[ok]][chain_of[0][h[ok]] == a]
+        on = np.bincount(got[got >= 0], minlength=int(chain_of[1].max()) + 1)
+        others = np.delete(on, partner[int(a)])
+        assert on[partner[int(a)]] > (others.max() if others.size else 0), (a, on)
 
 
 @cache

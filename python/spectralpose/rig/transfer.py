@@ -15,7 +15,10 @@ similar skeletons; after that, a pose driven by a skeleton can be transformed").
    assignment (:func:`scipy.optimize.linear_sum_assignment`) of the mean distance between their
    sample points (a limb may also be compared turned about its attachment, at
    :data:`ANGLE_WEIGHT` per radian); the best rotation is refined by a rigid least-squares fit
-   of the matched samples and the assignment redone (:data:`REFINE_ROUNDS`). A pair is refused
+   of the matched samples and the assignment redone (:data:`REFINE_ROUNDS`). Chains left
+   unmatched are then paired among themselves under an affine map of the bodies fitted to the
+   pairs made (a camel's rump, and the tail hanging from it, sit higher than a horse's); the
+   pairs made stay. A pair is refused
    — the chains stay unmatched — when its distance exceeds :data:`MATCH_TOLERANCE` times the
    chains' length (a chain left out costs the tolerance times its own length, so refusing is
    never cheaper than a good pair). Since the frames are proper rotations (a mirror is never
@@ -37,17 +40,21 @@ similar skeletons; after that, a pose driven by a skeleton can be transformed").
    source it was carried from (``info["carried_from"]``).
 5. **Transfer** (:func:`transfer_pose`). A bone's pose is carried as its *world rotation
    relative to its rest* (what deformation transfer, Sumner & Popović 2004, carries per
-   triangle), which does not depend on bone lengths. Onto a rig carried from the source,
-   every bone takes its namesake's rotation, conjugated into the target's frame: the same
-   tree, so nothing is lost in between (the Sumner cat onto its own mesh rigged from that
-   mesh alone: 1.7% of the diagonal against 5.0% with only the limbs re-jointed; the horse
-   1.2% against 2.8%). Between other rigs every matched target bone has source rest points
+   triangle), which does not depend on bone lengths. Onto a rig carried from the source, and
+   from such a rig back onto its source, every bone takes its namesake's rotation, conjugated
+   by the bodies' relative orientation recorded when it was carried (the warp's rotation,
+   ``info["carried_rotation"]``) and taken relative to the posture it was carried from
+   (``info["carried_base"]``): the same tree, so nothing is lost in between (the Sumner cat
+   onto its own mesh rigged from that mesh alone: 1.7% of the diagonal against 5.0% with only
+   the limbs re-jointed; the horse 1.2% against 2.8%; there and back is the identity).
+   Between other rigs every matched target bone has source rest points
    under it (by chain fraction on a matched limb, through the aligned frames on the trunk);
    its rotation is the one that carries the source's material under its head, tail and
    children's heads where the source's skinning moves it, pulled towards the material's own
    rotation inside the bone, conjugated into the target's frame. Unmatched target joints
-   (and, on a carried rig, joints without a namesake) keep their rest rotation relative to
-   their parent. The root's motion is the source's under it, scaled by the
+   (and joints without a namesake) take the same estimate from the source's material where
+   the aligned frames put them (a horse's tail on a camel with none follows its rump). The
+   root's motion is the source's under it, scaled by the
    ratio of the characters' sizes. With a base posture, the source is re-rested in it and
    each pose taken relative to it (:func:`relative_pose`): the target's rest is the base,
    not the source's rest.
@@ -73,6 +80,7 @@ from .weights import heat_weights
 __all__ = [
     "MATCH_TOLERANCE",
     "SkeletonMatch",
+    "absolute_pose",
     "match_skeletons",
     "relative_pose",
     "retarget_rig",
@@ -846,9 +854,10 @@ class _Plan:
     children's heads (their motion gives the bone's direction and carries its children where
     the source's material goes). Each point moves with the mean skin weights of its
     :data:`SKIN_NEIGHBOURS` nearest source vertices (the material around a point of a limb's
-    axis moves as the limb does, whatever the rig's pivots). With ``carried`` (the target's
-    skeleton was carried from the source) each target joint takes its namesake's rotation
-    instead, and a joint without one keeps its rest."""
+    axis moves as the limb does, whatever the rig's pivots); a joint on no matched chain has
+    them through the match's aligned frames. With ``carried`` (:func:`_carried`: one rig's
+    skeleton was carried from the other) each target joint with a namesake takes its rotation
+    instead, conjugated by the carried rig's ``info["carried_rotation"]``."""
 
     def __init__(
         self, source_rig: Rig, target_rig: Rig, match: SkeletonMatch, carried: str | None = None
@@ -882,7 +891,7 @@ class _Plan:
         pm = np.asarray(match.point_map)
         for tj in range(nt):
             if not self.matched[tj]:
-                # trunk (or a namesake off the matched chains): through the aligned frames
+                # trunk, or a limb the other rig lacks: through the aligned frames
                 h, t = target_rig.joint_positions[tj], target_rig.bone_tails[tj]
                 inner[tj] = (h + u[:, None] * (t - h)) @ pm[:, :3].T + pm[:, 3]
                 head_tail[tj] = np.stack([h, t]) @ pm[:, :3].T + pm[:, 3]
@@ -1140,9 +1149,11 @@ def retarget_rig(
     -------
     Rig
         A new rig (``method`` "heat", ``info["retargeted_limbs"]`` the limbs carried,
-        ``info["carried_from"]`` the source's fingerprint) with the source's joint names:
-        :func:`transfer_pose` gives each of its bones its namesake's rotation. Match it with
-        :func:`match_skeletons` to transfer.
+        ``info["carried_from"]`` the source's fingerprint, ``info["carried_base"]`` the
+        source pose its rest stands for or None, ``info["carried_rotation"]`` the bodies'
+        relative orientation) with the source's joint names: :func:`transfer_pose` gives each
+        of its bones its namesake's rotation, and each of the source's bones its namesake's
+        rotation on the way back. Match it with :func:`match_skeletons` to transfer.
 
     Raises
     ------
