@@ -1212,12 +1212,15 @@ def retarget_rig(
             continue
         axis_z = (zb - za) / zlen
         piv = source_rig.joint_positions[list(s_ch.chains[cs])]
-        f = (piv - za) @ axis_z / zlen  # along the chord, in chord lengths
         # the limb's root moves with the body (the trunk's warp), its end to the target limb's
         # end, the pivots between in proportion along the chord; their offsets from the chord
         # go with the warp (a tail curls up from the rump, then hangs down)
-        mapped = piv @ lin.T + shift + np.outer(f, tb - (zb @ lin.T + shift))
-        carried_limbs[int(cs)] = (np.vstack([mapped, tb[None]]), int(ct))
+        # ... and the last bone's tail likewise (at the limb's end, or where a detail hangs:
+        # a hoof below the last pivot)
+        ends = np.vstack([piv, source_rig.bone_tails[s_ch.chains[cs][-1]][None]])
+        f = (ends - za) @ axis_z / zlen
+        mapped = ends @ lin.T + shift + np.outer(f, tb - (zb @ lin.T + shift))
+        carried_limbs[int(cs)] = (mapped, int(ct))
     rig = _embedded(source_rig, s_ch, carried_limbs, warp, target_rig, t_ch, max_influences, key)
     rig.info["carried_base"] = base  # the source's posture the target's rest stands for
     # the bodies' relative orientation (the warp's rotation, source -> target): both ways
@@ -1237,10 +1240,10 @@ def _embedded(
     max_influences: int,
     key: str,
 ) -> Rig:
-    """The source's joint tree carried into the target mesh: matched limbs' pivots as
-    :func:`retarget_rig` places them, the other joints by ``warp`` (:func:`_affine_warp`);
-    source limbs without a counterpart are left out with their subtrees (never the root's
-    chain)."""
+    """The source's joint tree carried into the target mesh: matched limbs' pivots (and
+    their last bone's tail) as :func:`retarget_rig` places them, details hanging from them
+    moved with them, the other joints by ``warp`` (:func:`_affine_warp`); source limbs
+    without a counterpart are left out with their subtrees (never the root's chain)."""
     nj = source_rig.n_joints
     pos = np.array(source_rig.joint_positions, dtype=np.float64)
     tail = np.array(source_rig.bone_tails, dtype=np.float64)
@@ -1249,12 +1252,29 @@ def _embedded(
     tail = tail @ lin.T + shift
     on_limb = {j for c, ch in enumerate(s_ch.chains) if s_ch.limb[c] for j in ch}
     limb_of = np.full(nj, -1)
+    warped_pos, warped_tail = pos.copy(), tail.copy()
     for cs, (pts, _ct) in carried_limbs.items():
         chain = list(s_ch.chains[cs])
         pos[chain] = pts[:-1]
         tail[chain] = pts[1:]
         limb_of[chain] = cs
     par = np.asarray(source_rig.parents)
+    # details hanging from a carried limb (a hoof, a hand's fingers) move with the point of
+    # the limb's bone they hang from, not with the body
+    moved = np.zeros((nj, 3))
+    for j in breadth_first(par)[0]:
+        p = int(par[j])
+        if p < 0 or limb_of[j] >= 0 or j in on_limb:
+            continue
+        if limb_of[p] >= 0:
+            h0, t0 = warped_pos[p], warped_tail[p]
+            ax = t0 - h0
+            u = float(np.clip((warped_pos[j] - h0) @ ax / max(float(ax @ ax), 1e-300), 0, 1))
+            moved[j] = (1 - u) * (pos[p] - h0) + u * (tail[p] - t0)
+        else:
+            moved[j] = moved[p]
+        pos[j] += moved[j]
+        tail[j] += moved[j]
     keep = np.ones(nj, dtype=bool)
     rooted = {j for ch in s_ch.chains if int(par[ch[0]]) < 0 for j in ch}
     for j in range(nj):  # parents first: a dropped limb takes its subtree with it
