@@ -1335,8 +1335,14 @@ def _embedded(
 
 #: Pull of the source -> target affine map of the skeletons towards the matched frames'
 #: similarity, as a fraction of the correspondences' spread: the chords pin the map along the
-#: limbs and the trunk; the similarity fills in the directions they leave free.
-WARP_RIDGE = 0.05
+#: limbs and the trunk; the similarity fills in the directions they leave free. The
+#: correspondences are the one-mesh skeletons' branch points, whose places depend on the
+#: skeleton's topology (a tail may branch off above the hips or at them), so the pull is
+#: strong: measured over three kinds of proportion change (a horse stretched per axis, a horse
+#: with longer bones, the procedural figures), 0.5 against the 0.05 before: worst pose 0.26 /
+#: 0.27 -> 0.22 / 0.22 of the untransferred error on the longer-boned horses, the others
+#: within 0.01 (benchmarks/RESULTS.md, "Pose transfer", session 14).
+WARP_RIDGE = 0.5
 
 
 def _affine_warp(m: SkeletonMatch, z_ch: _Chains, t_ch: _Chains) -> tuple[np.ndarray, np.ndarray]:
