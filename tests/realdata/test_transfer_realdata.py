@@ -151,10 +151,29 @@ def test_the_horse_onto_its_own_mesh_rigged_from_one_mesh_lands_on_its_poses():
 STRETCHED = {(1.0, 1.25, 1.0): (0.0125, 0.2), (1.2, 0.85, 0.9): (0.0141, 0.23)}
 
 
+def onto_known_truth(truth_rig: Rig, name: str) -> tuple[list, list, sp.SkeletonMatch]:
+    """The horse's poses onto ``truth_rig``'s rest mesh rigged from that mesh alone, against
+    ``truth_rig`` in the same poses: per pose the error over the diagonal, and over the rest
+    pose's error; and the match."""
+    _, rig_h = horse()
+    poses = list(horse_poses())
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        mesh = sp.Mesh.from_arrays(truth_rig.rest_vertices, truth_rig.faces, name=name)
+        target = target_rig(rig_h, mesh, source_poses=poses)
+    m = sp.match_skeletons(rig_h, target, source_poses=poses)
+    errors, ratios = [], []
+    for p in range(1, len(poses)):
+        truth = truth_rig.deform(poses[p])
+        e = rigid_error(target.deform(sp.transfer_pose(rig_h, poses[p], target, m)), truth)
+        errors.append(e / target.diagonal)
+        ratios.append(e / rigid_error(target.rest_vertices, truth))
+    return errors, ratios, m
+
+
 @pytest.mark.parametrize("stretch", sorted(STRETCHED))
 def test_the_horse_onto_a_horse_of_other_proportions_lands_on_its_true_poses(stretch):
-    meshes, rig_h = horse()
-    poses = list(horse_poses())
+    _, rig_h = horse()
     s = np.diag(stretch)
     truth_rig = Rig(
         rig_h.rest_vertices @ s,
@@ -166,17 +185,7 @@ def test_the_horse_onto_a_horse_of_other_proportions_lands_on_its_true_poses(str
         rig_h.weights,
         "truth",
     )
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        mesh = sp.Mesh.from_arrays(truth_rig.rest_vertices, rig_h.faces, name="stretched horse")
-        target = target_rig(rig_h, mesh, source_poses=poses)
-    m = sp.match_skeletons(rig_h, target, source_poses=poses)
-    errors, ratios = [], []
-    for p in range(1, len(meshes)):
-        truth = truth_rig.deform(poses[p])
-        e = rigid_error(target.deform(sp.transfer_pose(rig_h, poses[p], target, m)), truth)
-        errors.append(e / target.diagonal)
-        ratios.append(e / rigid_error(target.rest_vertices, truth))
+    errors, ratios, _ = onto_known_truth(truth_rig, "stretched horse")
     print(f"\nhorse stretched {stretch}: {np.round(errors, 4)} mean {np.mean(errors):.4f}")
     print(f"over the rest pose's error: {np.round(ratios, 2)}")
     mean_bound, ratio_bound = STRETCHED[stretch]
@@ -229,21 +238,10 @@ def proportioned(rig: Rig, longer: str, factor: float = 1.3) -> Rig:
 
 @pytest.mark.parametrize("longer", sorted(PROPORTIONED))
 def test_the_horse_onto_a_horse_of_other_bone_lengths_lands_on_its_true_poses(longer):
-    meshes, rig_h = horse()
-    poses = list(horse_poses())
+    _, rig_h = horse()
     truth_rig = proportioned(rig_h, longer)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        mesh = sp.Mesh.from_arrays(truth_rig.rest_vertices, rig_h.faces, name="horse " + longer)
-        target = target_rig(rig_h, mesh, source_poses=poses)
-    m = sp.match_skeletons(rig_h, target, source_poses=poses)
+    errors, ratios, m = onto_known_truth(truth_rig, "horse " + longer)
     assert m.unmatched_limbs == ((), ())
-    errors, ratios = [], []
-    for p in range(1, len(meshes)):
-        truth = truth_rig.deform(poses[p])
-        e = rigid_error(target.deform(sp.transfer_pose(rig_h, poses[p], target, m)), truth)
-        errors.append(e / target.diagonal)
-        ratios.append(e / rigid_error(target.rest_vertices, truth))
     print(f"\nhorse, {longer} 30% longer: {np.round(errors, 4)} mean {np.mean(errors):.4f}")
     print(f"over the rest pose's error: {np.round(ratios, 2)}")
     mean_bound, ratio_bound = PROPORTIONED[longer]
