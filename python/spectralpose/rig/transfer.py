@@ -913,11 +913,12 @@ class _Plan:
             shape=(idx.shape[0], source_rig.n_vertices),
         )
         self.weights = (avg @ source_rig.weights).toarray().reshape(nt, pts.shape[1], -1)
-        self.q = np.asarray(match.rotation)
-        if carried == "there":  # world rotation target -> source (q), as the rig was carried
-            self.q = np.asarray(target_rig.info["carried_rotation"]).T
-        elif carried == "back":
-            self.q = np.asarray(source_rig.info["carried_rotation"])
+        # world rotation target -> source; between a carried rig and its source, the one
+        # recorded when it was carried (the same both ways)
+        holder = {"there": target_rig, "back": source_rig}.get(carried or "")
+        recorded = None if holder is None else holder.info.get("carried_rotation")
+        q = np.asarray(match.rotation if recorded is None else recorded, dtype=np.float64)
+        self.q: np.ndarray = q.T if recorded is not None and carried == "there" else q
         self.scale = float(match.scale)
         self.target_parents = parents
 
