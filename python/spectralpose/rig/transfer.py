@@ -612,16 +612,25 @@ def _affine_pairs(
             a, b = a[:1], b[:1]
         xs.append(a)
         xt.append(b)
-    x_s, x_t = np.concatenate(xs), np.concatenate(xt)
-    ms, mt = x_s.mean(axis=0), x_t.mean(axis=0)
-    ds, dt = x_s - ms, x_t - mt
-    mu = WARP_RIDGE * float(np.einsum("na,na->", dt, dt))
-    if x_t.shape[0] < 4 or mu <= 1e-12:  # too few points to say anything of proportions
-        return np.eye(3), np.zeros(3)
-    lin = np.linalg.solve(dt.T @ dt + mu * np.eye(3), dt.T @ ds + mu * np.eye(3)).T
-    if np.linalg.det(lin) <= 0:
-        return np.eye(3), np.zeros(3)
-    return lin, ms - lin @ mt
+    fit = _ridge_affine(np.concatenate(xt), np.concatenate(xs), np.eye(3))
+    return (np.eye(3), np.zeros(3)) if fit is None else fit
+
+
+def _ridge_affine(
+    x_from: np.ndarray, x_to: np.ndarray, prior: np.ndarray
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """Least-squares affine map ``x_to = A x_from + c`` with ``A`` ridge-regularized towards
+    ``prior`` (:data:`WARP_RIDGE` times the points' spread); None when the points are too few
+    to say anything of proportions (under 4, or all at one place) or the map would fold."""
+    mf, mt = x_from.mean(axis=0), x_to.mean(axis=0)
+    df, dt = x_from - mf, x_to - mt
+    mu = WARP_RIDGE * float(np.einsum("na,na->", df, df))
+    if x_from.shape[0] < 4 or mu <= 1e-12:
+        return None
+    lin = np.linalg.solve(df.T @ df + mu * np.eye(3), df.T @ dt + mu * prior.T).T
+    if np.linalg.det(lin) <= 0:  # a fold is no map of a body
+        return None
+    return lin, mt - lin @ mf
 
 
 def _fit_pairs(
@@ -1341,8 +1350,9 @@ def _embedded(
 #: skeleton's topology (a tail may branch off above the hips or at them), so the pull is
 #: strong: measured over three kinds of proportion change (a horse stretched per axis, a horse
 #: with longer bones, the procedural figures), 0.5 against the 0.05 before: worst pose 0.26 /
-#: 0.27 -> 0.22 / 0.22 of the untransferred error on the longer-boned horses, the others
-#: within 0.01 (benchmarks/RESULTS.md, "Pose transfer", session 14).
+#: 0.27 -> 0.23 / 0.23 of the untransferred error on the longer-boned horses, the others
+#: within 0.01 (benchmarks/RESULTS.md, "Pose transfer", session 14). The leftover pairing
+#: (:func:`_affine_pairs`) pulls its map towards the rigid alignment by the same fraction.
 WARP_RIDGE = 0.5
 
 
@@ -1365,16 +1375,8 @@ def _affine_warp(m: SkeletonMatch, z_ch: _Chains, t_ch: _Chains) -> tuple[np.nda
         xs.append(a)
         xt.append(b[::-1] if r else b)
     c0 = -b0 @ pm[:, 3]
-    if not xs:
-        return b0, c0
-    x_s, x_t = np.concatenate(xs), np.concatenate(xt)
-    ms, mt = x_s.mean(axis=0), x_t.mean(axis=0)
-    ds, dt = x_s - ms, x_t - mt
-    mu = WARP_RIDGE * float(np.einsum("na,na->", ds, ds))
-    lin = np.linalg.solve(ds.T @ ds + mu * np.eye(3), ds.T @ dt + mu * b0.T).T
-    if np.linalg.det(lin) <= 0:  # degenerate: a fold is no warp of a body
-        return b0, c0
-    return lin, mt - lin @ ms
+    fit = _ridge_affine(np.concatenate(xs), np.concatenate(xt), b0) if xs else None
+    return (b0, c0) if fit is None else fit
 
 
 def _rerooted(rig: Rig) -> Rig:
