@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import mmap
+
 import numpy as np
 import pytest
 
@@ -16,6 +18,7 @@ from spectralpose import (
     laplace_spectrum,
 )
 from spectralpose.samples import icosphere, torus
+from spectralpose.spectral import spectrum as spectrum_module
 
 #: eigenvalue agreement between solvers on the same matrices (issue target: 1e-8 relative)
 SOLVER_RTOL = 1e-8
@@ -163,6 +166,29 @@ def test_retriangulation_changes_normalized_eigenvalues_little():
 def test_deterministic(blob_mesh):
     a = laplace_spectrum(blob_mesh, 25)
     b = laplace_spectrum(blob_mesh, 25)
+    np.testing.assert_array_equal(a.eigenvalues, b.eigenvalues)
+    np.testing.assert_array_equal(a.eigenvectors, b.eigenvectors)
+
+
+def test_a_large_krylov_basis_is_mapped_and_gives_the_same_bits(blob_mesh, monkeypatch):
+    """The basis bypasses NumPy's huge-page advice above a size; the eigenpairs keep their bits."""
+    small = spectrum_module._workspace((10, 3), order="F")
+    assert small.base is None and small.flags.f_contiguous  # plain np.empty below the size
+    big = spectrum_module._workspace((1000, 40), order="F")  # 320 kB
+    assert big.flags.f_contiguous and big.flags.writeable
+    monkeypatch.setattr(spectrum_module, "WORKSPACE_MMAP_BYTES", 1 << 10)
+    mapped = spectrum_module._workspace((1000, 40), order="F")
+    root = mapped
+    while isinstance(root, np.ndarray) and root.base is not None:
+        root = root.base
+    if isinstance(root, memoryview):
+        root = root.obj
+    assert isinstance(root, mmap.mmap) and mapped.flags.f_contiguous
+    mapped[:] = 1.5  # writable, every page
+    assert mapped.sum() == 1.5 * 40_000
+    a = LaplaceOperator(blob_mesh).spectrum(25, threads=1)  # every basis mapped now
+    monkeypatch.setattr(spectrum_module, "WORKSPACE_MMAP_BYTES", 1 << 62)
+    b = LaplaceOperator(blob_mesh).spectrum(25, threads=1)  # none mapped
     np.testing.assert_array_equal(a.eigenvalues, b.eigenvalues)
     np.testing.assert_array_equal(a.eigenvectors, b.eigenvectors)
 

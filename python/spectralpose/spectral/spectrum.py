@@ -441,6 +441,32 @@ def _check_k(k: int, n: int) -> int:
 DENSE_MAX_VERTICES = 1200
 
 
+#: Arrays of at least this many bytes are mapped by :func:`_workspace` directly.
+WORKSPACE_MMAP_BYTES = 32 << 20
+
+
+def _workspace(shape: tuple[int, int], order: Literal["C", "F"] = "C") -> np.ndarray:
+    """An uninitialized float64 array; a large one is an anonymous memory map.
+
+    NumPy asks the kernel for transparent huge pages on every large array
+    (``madvise(MADV_HUGEPAGE)``). Where the kernel cannot supply them, each first touch
+    stalls on a failed compaction: on the 2-core development VM (THP "madvise", defrag
+    "madvise", no huge page ever granted) the first write to a 276 MB basis took 1.09 s
+    against 0.12 s with ordinary pages. A plain anonymous map gets ordinary pages unless
+    the system forces huge pages on everything (THP "always"), and is unmapped with the array.
+    """
+    nbytes = int(np.prod(shape)) * 8
+    if nbytes < WORKSPACE_MMAP_BYTES:
+        return np.empty(shape, order=order)
+    import mmap
+
+    try:
+        buf = mmap.mmap(-1, nbytes, flags=mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS)
+    except OSError as exc:  # ENOMEM under ulimit -v: the same error as np.empty's
+        raise MemoryError(f"cannot map {nbytes} bytes for the Krylov basis: {exc}") from exc
+    return np.frombuffer(buf, dtype=np.float64).reshape(shape, order=order)
+
+
 def _krylov_sizes(n: int, k: int, b: int) -> tuple[int, int]:
     """Maximum basis size and number of Ritz vectors kept at a restart."""
     m_max = int(min(n - 1, max(int(2.5 * k) + 2 * b, k + 10 * b)))
@@ -565,7 +591,7 @@ def _block_krylov_schur(
         rows = RowSplit(n, 1)
     rng = np.random.default_rng(20130101)
     m_max, keep = _krylov_sizes(n, k, b)
-    q = np.empty((n, m_max + b), order="F")  # column blocks contiguous
+    q = _workspace((n, m_max + b), order="F")  # column blocks contiguous
     h = np.zeros((m_max + b, m_max + b))
     if k <= 0:
         return np.empty(0), np.empty((n, 0)), {"solves": 0, "restarts": 0}
