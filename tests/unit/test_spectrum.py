@@ -18,7 +18,7 @@ from spectralpose import (
     laplace_spectrum,
 )
 from spectralpose.samples import icosphere, torus
-from spectralpose.spectral import spectrum as spectrum_module
+from spectralpose.spectral import parallel
 
 #: eigenvalue agreement between solvers on the same matrices (issue target: 1e-8 relative)
 SOLVER_RTOL = 1e-8
@@ -172,12 +172,12 @@ def test_deterministic(blob_mesh):
 
 def test_a_large_krylov_basis_is_mapped_and_gives_the_same_bits(blob_mesh, monkeypatch):
     """The basis bypasses NumPy's huge-page advice above a size; the eigenpairs keep their bits."""
-    small = spectrum_module._workspace((10, 3), order="F")
+    small = parallel.workspace((10, 3), order="F")
     assert small.base is None and small.flags.f_contiguous  # plain np.empty below the size
-    big = spectrum_module._workspace((1000, 40), order="F")  # 320 kB
+    big = parallel.workspace((1000, 40), order="F")  # 320 kB
     assert big.flags.f_contiguous and big.flags.writeable
-    monkeypatch.setattr(spectrum_module, "WORKSPACE_MMAP_BYTES", 1 << 10)
-    mapped = spectrum_module._workspace((1000, 40), order="F")
+    monkeypatch.setattr(parallel, "WORKSPACE_MMAP_BYTES", 1 << 10)
+    mapped = parallel.workspace((1000, 40), order="F")
     root = mapped
     while isinstance(root, np.ndarray) and root.base is not None:
         root = root.base
@@ -187,7 +187,7 @@ def test_a_large_krylov_basis_is_mapped_and_gives_the_same_bits(blob_mesh, monke
     mapped[:] = 1.5  # writable, every page
     assert mapped.sum() == 1.5 * 40_000
     a = LaplaceOperator(blob_mesh).spectrum(25, threads=1)  # every basis mapped now
-    monkeypatch.setattr(spectrum_module, "WORKSPACE_MMAP_BYTES", 1 << 62)
+    monkeypatch.setattr(parallel, "WORKSPACE_MMAP_BYTES", 1 << 62)
     b = LaplaceOperator(blob_mesh).spectrum(25, threads=1)  # none mapped
     np.testing.assert_array_equal(a.eigenvalues, b.eigenvalues)
     np.testing.assert_array_equal(a.eigenvectors, b.eigenvectors)

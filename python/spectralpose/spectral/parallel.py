@@ -24,6 +24,7 @@ import itertools
 import os
 from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
+from typing import Literal
 
 import numpy as np
 
@@ -33,6 +34,7 @@ __all__ = [
     "set_thread_budget",
     "spectrum_threads",
     "thread_budget",
+    "workspace",
 ]
 
 #: Process-wide cap set by a worker pool's initializer (None: not inside a pool).
@@ -122,6 +124,32 @@ def spectrum_threads(n_rows: int, requested: int | None = None) -> int:
     return max(1, min(want, n_rows // MIN_ROWS_PER_THREAD))
 
 
+#: Arrays of at least this many bytes are mapped by :func:`workspace` directly.
+WORKSPACE_MMAP_BYTES = 32 << 20
+
+
+def workspace(shape: tuple[int, int], order: Literal["C", "F"] = "C") -> np.ndarray:
+    """An uninitialized float64 array; a large one is an anonymous memory map.
+
+    NumPy asks the kernel for transparent huge pages on every large array
+    (``madvise(MADV_HUGEPAGE)``). Where the kernel cannot supply them, each first touch
+    stalls on a failed compaction: on the 2-core development VM (THP "madvise", defrag
+    "madvise", no huge page ever granted) the first write to a 276 MB basis took 1.09 s
+    against 0.12 s with ordinary pages. A plain anonymous map gets ordinary pages unless
+    the system forces huge pages on everything (THP "always"), and is unmapped with the array.
+    """
+    nbytes = int(np.prod(shape)) * 8
+    if nbytes < WORKSPACE_MMAP_BYTES:
+        return np.empty(shape, order=order)
+    import mmap
+
+    try:
+        buf = mmap.mmap(-1, nbytes, flags=mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS)
+    except OSError as exc:  # ENOMEM under ulimit -v: the same error as np.empty's
+        raise MemoryError(f"cannot map {nbytes} bytes: {exc}") from exc
+    return np.frombuffer(buf, dtype=np.float64).reshape(shape, order=order)
+
+
 #: Row parts of :class:`RowSplit` start at multiples of this (a multiple of every BLAS
 #: micro-kernel's row unrolling: 4, 8, 16 or 32).
 ROW_ALIGN = 64
@@ -191,10 +219,10 @@ class RowSplit:
         enough to turn a near-degenerate eigenspace of a symmetric mesh). Each part writes
         its own rows of the C-ordered result, the same bits as the whole product.
         """
+        res = workspace((a.shape[0], c.shape[1]))
         if self._pool is None:
-            res = a @ c
+            np.matmul(a, c, out=res)
         else:
-            res = np.empty((a.shape[0], c.shape[1]))
 
             def part(s: slice) -> None:
                 np.matmul(a[s], c, out=res[s])

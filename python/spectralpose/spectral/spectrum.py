@@ -37,7 +37,7 @@ from .._files import savez_atomic
 from ..errors import ConvergenceError, InvalidMeshError, SpectrumWarning
 from ..mesh.gate import Mesh
 from .memory import check_spectrum_memory
-from .parallel import RowSplit, spectrum_threads
+from .parallel import RowSplit, spectrum_threads, workspace
 
 __all__ = ["Factorization", "LaplaceOperator", "Spectrum", "laplace_spectrum"]
 
@@ -363,7 +363,10 @@ class LaplaceOperator:
                 rows=rows,
             )
             theta = np.concatenate([np.full(nz, 1.0 / -self.sigma), theta])
-            y = np.hstack([z, y])
+            y_all = workspace((n, nz + y.shape[1]))  # np.hstack([z, y]), without huge pages
+            y_all[:, :nz] = z
+            y_all[:, nz:] = y
+            y = y_all
             stats["deflated"] = nz
         elif method == "arpack":
             op = spla.LinearOperator((n, n), matvec=lambda x: apply_t(x[:, None])[:, 0])
@@ -380,7 +383,7 @@ class LaplaceOperator:
             raise ValueError(
                 f"method: unknown solver {method!r}; use 'krylov-schur' (default) or 'arpack'"
             )
-        x = inv_sqrt_m[:, None] * y
+        x = np.multiply(inv_sqrt_m[:, None], y, out=workspace(y.shape))
         # Rayleigh quotients on the original pencil (xᵀMx = 1): for converged Ritz vectors the
         # error is the squared residual, below 1e-16 relative. (A full Rayleigh–Ritz here cost
         # 9% of the time at 100k vertices, k = 130, for no measurable gain.)
@@ -388,7 +391,7 @@ class LaplaceOperator:
         lam = np.einsum("ij,ij->j", x, self.stiffness @ x)
         lam[:nz] = 0.0  # deflated kernel vectors are exact
         order = np.argsort(lam, kind="stable")[:k]  # k < number of components: keep k
-        lam, x = lam[order], x[:, order]
+        lam, x = lam[order], np.take(x, order, axis=1, out=workspace((n, order.size)))
         x *= canonical_signs(x)
         elapsed = time.perf_counter() - t0
         zero_cut = ZERO_EIGENVALUE_RTOL * 4.0 * np.pi / self.area
@@ -439,32 +442,6 @@ def _check_k(k: int, n: int) -> int:
 
 #: Meshes up to this many vertices are solved densely (LAPACK), exactly and in well under 1 s.
 DENSE_MAX_VERTICES = 1200
-
-
-#: Arrays of at least this many bytes are mapped by :func:`_workspace` directly.
-WORKSPACE_MMAP_BYTES = 32 << 20
-
-
-def _workspace(shape: tuple[int, int], order: Literal["C", "F"] = "C") -> np.ndarray:
-    """An uninitialized float64 array; a large one is an anonymous memory map.
-
-    NumPy asks the kernel for transparent huge pages on every large array
-    (``madvise(MADV_HUGEPAGE)``). Where the kernel cannot supply them, each first touch
-    stalls on a failed compaction: on the 2-core development VM (THP "madvise", defrag
-    "madvise", no huge page ever granted) the first write to a 276 MB basis took 1.09 s
-    against 0.12 s with ordinary pages. A plain anonymous map gets ordinary pages unless
-    the system forces huge pages on everything (THP "always"), and is unmapped with the array.
-    """
-    nbytes = int(np.prod(shape)) * 8
-    if nbytes < WORKSPACE_MMAP_BYTES:
-        return np.empty(shape, order=order)
-    import mmap
-
-    try:
-        buf = mmap.mmap(-1, nbytes, flags=mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS)
-    except OSError as exc:  # ENOMEM under ulimit -v: the same error as np.empty's
-        raise MemoryError(f"cannot map {nbytes} bytes for the Krylov basis: {exc}") from exc
-    return np.frombuffer(buf, dtype=np.float64).reshape(shape, order=order)
 
 
 def _krylov_sizes(n: int, k: int, b: int) -> tuple[int, int]:
@@ -591,7 +568,7 @@ def _block_krylov_schur(
         rows = RowSplit(n, 1)
     rng = np.random.default_rng(20130101)
     m_max, keep = _krylov_sizes(n, k, b)
-    q = _workspace((n, m_max + b), order="F")  # column blocks contiguous
+    q = workspace((n, m_max + b), order="F")  # column blocks contiguous
     h = np.zeros((m_max + b, m_max + b))
     if k <= 0:
         return np.empty(0), np.empty((n, 0)), {"solves": 0, "restarts": 0}
