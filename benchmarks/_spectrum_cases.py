@@ -135,6 +135,12 @@ def run_lapy(v: np.ndarray, f: np.ndarray, k: int) -> np.ndarray:
     return np.sort(lam)
 
 
+def run_lapy_constructor_defaults(v: np.ndarray, f: np.ndarray, k: int) -> np.ndarray:
+    """LaPy 1.7 with every constructor default: consistent FEM mass, SuperLU shift-invert."""
+    lam, _ = Solver(TriaMesh(v, f)).eigs(k=k)
+    return np.sort(lam)
+
+
 def scipy_matrices(v: np.ndarray, f: np.ndarray) -> tuple[sp.spmatrix, sp.spmatrix, float]:
     """``L = -cotmatrix``, Voronoi ``M`` and ``σ = -0.01·4π/area``, straight from libigl."""
     stiffness = -igl.cotmatrix(v, f)

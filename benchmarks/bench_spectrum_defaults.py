@@ -5,10 +5,13 @@ Every run is a fresh process whose environment has no ``OMP_NUM_THREADS``,
 library picks its own threads: LaPy's ARPACK runs on OpenBLAS' default pool, spectralpose
 splits its dense products over the free cores (``spectral/parallel.py``). Two more peers
 are the pinned figures: ``spectralpose-1`` (``threads=1``) and ``lapy-1`` (LaPy with
-``OMP_NUM_THREADS=OPENBLAS_NUM_THREADS=1``). On a loaded machine LaPy's default OpenBLAS
-pool thrashes (measured: 40–160 s wall for 17–21 s of CPU at 25k vertices), so there the
-pinned LaPy is the fairer yardstick. Rounds are interleaved (peer A, B,
-C, A, B, C, ...) so that a change of load hits every peer alike; medians are reported.
+``OMP_NUM_THREADS=OPENBLAS_NUM_THREADS=1``). ``lapy-ctor`` is LaPy with its constructor's own
+defaults too (``Solver(TriaMesh(v, f)).eigs(k)``: consistent FEM mass, SuperLU); the other LaPy
+peers use its faster lumped-mass CHOLMOD configuration, the yardstick of issue 16. On a
+loaded machine LaPy's default OpenBLAS pool thrashes (measured: 40–160 s wall for 17–21 s of
+CPU at 25k vertices), so there the pinned LaPy is the fairer yardstick. Rounds are
+interleaved (peer A, B, C, A, B, C, ...) so that a change of load hits every peer alike;
+medians are reported.
 
 Besides the wall time each child reports the CPU time (user + system, all its threads) of
 the solve: CPU / wall above 1 is the proof that more than one core worked.
@@ -32,11 +35,11 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
-PEERS = ("spectralpose", "lapy", "spectralpose-1", "lapy-1")
+PEERS = ("spectralpose", "lapy", "spectralpose-1", "lapy-1", "lapy-ctor")
 
 
 def _child(peer: str, mesh: str, k: int) -> None:
-    from _spectrum_cases import mesh_arrays, run_lapy
+    from _spectrum_cases import mesh_arrays, run_lapy, run_lapy_constructor_defaults
 
     import spectralpose
     from spectralpose.spectral.spectrum import LaplaceOperator, laplace_spectrum
@@ -46,6 +49,8 @@ def _child(peer: str, mesh: str, k: int) -> None:
     info: dict = {}
     if peer in ("lapy", "lapy-1"):
         run_lapy(v, f, k)
+    elif peer == "lapy-ctor":
+        run_lapy_constructor_defaults(v, f, k)
     elif peer == "spectralpose":
         info = laplace_spectrum(spectralpose.Mesh.from_arrays(v, f), k).info
     else:
