@@ -138,11 +138,11 @@ def workspace(shape: tuple[int, int], order: Literal["C", "F"] = "C") -> np.ndar
     against 0.12 s with ordinary pages. A plain anonymous map gets ordinary pages unless
     the system forces huge pages on everything (THP "always"), and is unmapped with the array.
     """
-    nbytes = int(np.prod(shape)) * 8
-    if nbytes < WORKSPACE_MMAP_BYTES:
-        return np.empty(shape, order=order)
     import mmap
 
+    nbytes = int(np.prod(shape)) * 8
+    if nbytes < WORKSPACE_MMAP_BYTES or not hasattr(mmap, "MAP_ANONYMOUS"):  # Windows: no flags
+        return np.empty(shape, order=order)
     try:
         buf = mmap.mmap(-1, nbytes, flags=mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS)
     except OSError as exc:  # ENOMEM under ulimit -v: the same error as np.empty's
