@@ -119,10 +119,30 @@ def main(argv: list[str] | None = None) -> int:
                 for p in args.peers
             }
             ratio = med["spectralpose"] / med["lapy"] if {"spectralpose", "lapy"} <= set(med) else 0
+            # the same ratio per round (each round's two runs minutes apart at most): a drift
+            # of the machine's speed over the rounds cancels in these, not in the medians
+            paired = [
+                a["wall"] / b["wall"]
+                for a, b in zip(
+                    (
+                        r
+                        for r in rows
+                        if (r["mesh"], r["k"], r["peer"]) == (mesh, k, "spectralpose")
+                    ),
+                    (r for r in rows if (r["mesh"], r["k"], r["peer"]) == (mesh, k, "lapy")),
+                    strict=False,
+                )
+            ]
+            spread = (
+                f"  per round {min(paired):.2f}-{max(paired):.2f} (median "
+                f"{statistics.median(paired):.2f})"
+                if paired
+                else ""
+            )
             print(
                 f"{mesh:<11} {k:>4} "
                 + " ".join(f"{med[p]:>14.2f}s" for p in args.peers)
-                + f"  {ratio:.2f}"
+                + f"  {ratio:.2f}{spread}"
             )
     print(f"load at end {os.getloadavg()}")
     return 0
