@@ -186,9 +186,21 @@ def test_a_large_krylov_basis_is_mapped_and_gives_the_same_bits(blob_mesh, monke
     assert isinstance(root, mmap.mmap) and mapped.flags.f_contiguous
     mapped[:] = 1.5  # writable, every page
     assert mapped.sum() == 1.5 * 40_000
-    a = LaplaceOperator(blob_mesh).spectrum(25, threads=1)  # every basis mapped now
+    maps = []
+    real_mmap = mmap.mmap
+
+    def counting_mmap(*args, **kwargs):
+        maps.append(args[1])
+        return real_mmap(*args, **kwargs)
+
+    monkeypatch.setattr(mmap, "mmap", counting_mmap)
+    a = LaplaceOperator(blob_mesh).spectrum(25, threads=1)  # every large array mapped now
+    n = blob_mesh.n_vertices
+    assert len(maps) >= 3 and max(maps) >= n * 25 * 8  # the basis, the products, the result
     monkeypatch.setattr(parallel, "WORKSPACE_MMAP_BYTES", 1 << 62)
+    maps.clear()
     b = LaplaceOperator(blob_mesh).spectrum(25, threads=1)  # none mapped
+    assert maps == []
     np.testing.assert_array_equal(a.eigenvalues, b.eigenvalues)
     np.testing.assert_array_equal(a.eigenvectors, b.eigenvectors)
 
