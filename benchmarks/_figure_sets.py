@@ -16,11 +16,23 @@ import numpy as np
 
 from spectralpose import Mesh
 from spectralpose.pose.correspondence import nearest_neighbors
-from spectralpose.samples import articulated_figure, figure_joint_names, figure_pose_names
+from spectralpose.samples import (
+    FigureProportions,
+    articulated_figure,
+    figure_joint_names,
+    figure_pose_names,
+)
 
 #: Largest rotation (radians) about each axis of each joint in a random pose: bent limbs,
 #: turned heads and tails, small enough that limbs do not touch (which changes the topology).
 RANDOM_ANGLE = 0.5
+
+
+#: A random pose is kept when its area lies within this fraction of the rest pose's: the
+#: standard poses lie within 1.5% (quadruped) and 2.1% (humanoid); measured on 12 random
+#: humanoid poses, thighs or an arm pressed against the body took 4-11% of the area away
+#: (a change of the intrinsic shape no pose set of a real character has).
+MAX_AREA_CHANGE = 0.03
 
 
 def random_poses(kind: str, n: int, seed: int) -> list[np.ndarray]:
@@ -37,27 +49,60 @@ def random_poses(kind: str, n: int, seed: int) -> list[np.ndarray]:
 
 
 def figure_set(
-    kind: str, *, poses: str = "standard", n: int = 5, resolution: int = 38, seed: int = 0
+    kind: str,
+    *,
+    poses: str = "standard",
+    n: int = 5,
+    resolution: int = 38,
+    seed: int = 0,
+    proportions: FigureProportions | None = None,
+    max_area_change: float = MAX_AREA_CHANGE,
 ) -> tuple[list[Mesh], list[np.ndarray], np.ndarray]:
     """Meshes (reference first), each reference vertex's true position in every pose, and the
     reference's true mirror map. ``poses``: ``"standard"`` (the rest pose first) or
-    ``"random"`` (:func:`random_poses`, seeded by ``seed``)."""
+    ``"random"`` (:func:`random_poses`, seeded by ``seed``); ``proportions``: another build
+    of the kind (``samples.FigureProportions``). A random pose whose area differs from the
+    rest pose's by more than ``max_area_change`` (relative) is skipped: limbs pressed
+    together there (thighs, an arm against the body), not bent."""
     if poses == "standard":
         specs: list = list(figure_pose_names(kind)[:n])  # type: ignore[arg-type]
     else:
         specs = []
-        for a in random_poses(kind, 3 * n, 1000 + seed):
+        check = 16 + resolution // 2
+        rest_area = articulated_figure(
+            None,
+            kind=kind,  # type: ignore[arg-type]
+            resolution=check,
+            seed=None,
+            proportions=proportions,
+        ).mesh.area
+        for a in random_poses(kind, 4 * n, 1000 + seed):
             if len(specs) == n:
                 break
             try:  # a random pose may make two limbs touch: skip it
-                articulated_figure(a, kind=kind, resolution=16 + resolution // 2, seed=None)  # type: ignore[arg-type]
+                trial = articulated_figure(
+                    a,
+                    kind=kind,  # type: ignore[arg-type]
+                    resolution=check,
+                    seed=None,
+                    proportions=proportions,
+                )
             except ValueError:
                 continue
-            specs.append(a)
+            if abs(trial.mesh.area / rest_area - 1.0) <= max_area_change:
+                specs.append(a)
     figs = []
     for i, spec in enumerate(specs):
         try:
-            figs.append(articulated_figure(spec, kind=kind, resolution=resolution, seed=seed + i))  # type: ignore[arg-type]
+            figs.append(
+                articulated_figure(
+                    spec,
+                    kind=kind,  # type: ignore[arg-type]
+                    resolution=resolution,
+                    seed=seed + i,
+                    proportions=proportions,
+                )
+            )
         except ValueError:
             continue
     ref = figs[0]

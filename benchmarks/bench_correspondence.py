@@ -56,8 +56,13 @@ FAMILIES = (
 )
 
 #: Stand-ins for pose sets nobody tuned on (``_figure_sets.py``): random poses (no pose, the
-#: reference included, mirror-symmetric in space) and a coarser quadruped (3.2k vertices).
-STAND_INS = ("random-quadruped", "random-humanoid", "coarse-quadruped")
+#: reference included, mirror-symmetric in space), a humanoid whose arms are as long as its
+#: legs (a great ape's build, :data:`PRIMATE`) in random poses, and a coarser quadruped
+#: (3.2k vertices).
+STAND_INS = ("random-quadruped", "random-humanoid", "random-primate", "coarse-quadruped")
+
+#: The primate stand-in's build: arms 1.45 times the humanoid's (as long as its legs).
+PRIMATE = {"arms": 1.45}
 
 
 def _load(path: Path) -> Mesh:
@@ -86,6 +91,11 @@ def family(name: str) -> tuple[list[Mesh], list[np.ndarray], np.ndarray]:
         from _figure_sets import figure_set
 
         kind = name.split("-")[1]
+        if kind == "primate":
+            from spectralpose.samples import FigureProportions
+
+            prop = FigureProportions(**PRIMATE)
+            return figure_set("humanoid", poses="random", n=6, seed=7, proportions=prop)
         if name.startswith("random-"):
             return figure_set(kind, poses="random", n=6, seed=7)
         return figure_set(kind, poses="standard", n=5, resolution=30, seed=3)

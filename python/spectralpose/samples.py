@@ -838,6 +838,9 @@ class FigureProportions:
         Length of the neck and head.
     limbs : float, default 1
         Length of the legs (and the humanoid's arms).
+    arms : float, default 1
+        Length of the humanoid's arms and the quadruped's front legs, on top of ``limbs``
+        (1.45: a humanoid whose arms are as long as its legs, like a great ape's).
     tail : float, default 1
         Length of the quadruped's tail (no effect on the humanoid).
     girth : float, default 1
@@ -849,9 +852,10 @@ class FigureProportions:
     limbs: float = 1.0
     tail: float = 1.0
     girth: float = 1.0
+    arms: float = 1.0
 
     def __post_init__(self) -> None:
-        for name in ("body", "neck", "limbs", "tail", "girth"):
+        for name in ("body", "neck", "limbs", "tail", "girth", "arms"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)):
                 raise ValueError(f"proportions.{name}: expected a number (got {value!r})")
@@ -870,6 +874,8 @@ class FigureProportions:
             return float(self.neck)
         if group == "tail":
             return float(self.tail)
+        if group in ("shoulder", "elbow"):
+            return float(self.limbs * self.arms)
         return float(self.limbs)
 
 

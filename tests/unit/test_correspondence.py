@@ -315,8 +315,9 @@ def test_descriptor_start_repairs_what_the_sign_search_breaks(humanoid_star):
     assert _matched(meshes[1], descr.match, truth, mirror) >= DESCRIPTOR_FLOOR
     # the pose analysis' first pass: both maps, the more confident kept
     lm = geodesic_landmarks(meshes[0])
-    both = _match(*spectra, *meshes, ((60, 4), (40, 2)), 4, (), (), lm, True)
-    alone = _match(*spectra, *meshes, ((60, 4), (40, 2)), 4, (), (), lm, False)
+    both, rival = _match(*spectra, *meshes, ((60, 4), (40, 2)), 4, (), (), lm, True)
+    alone, none = _match(*spectra, *meshes, ((60, 4), (40, 2)), 4, (), (), lm, False)
+    assert none is None and rival is not None
     assert _matched(meshes[1], alone.match, truth, mirror) < SIGN_SEARCH_BROKEN_BELOW
     assert _matched(meshes[1], both.match, truth, mirror) >= DESCRIPTOR_FLOOR
     assert both.confidence > alone.confidence

@@ -437,13 +437,14 @@ def _match(
     angles: tuple[float, ...] = (),
     landmarks: GeodesicLandmarks | None = None,
     descriptors: bool = False,
-) -> Correspondence:
-    """One pose's map; a retry rotates the pose's near-degenerate ``pairs`` by ``angles``.
-    With ``landmarks`` (the reference's) the map's confidence and descriptor error are
-    computed too; with ``descriptors`` (and ``landmarks``) the descriptor-initialised map
+) -> tuple[Correspondence, Correspondence | None]:
+    """One pose's map and the rival it was preferred to (None when there was none); a retry
+    rotates the pose's near-degenerate ``pairs`` by ``angles``. With ``landmarks`` (the
+    reference's) the map's confidence and descriptor error are computed too; with
+    ``descriptors`` (and ``landmarks``) the descriptor-initialised map
     (:func:`~spectralpose.correspondence.descriptor_correspondence`) is computed too and the
     preferred of the two kept (:func:`_preferred`): not computed when the sign search's map
-    scores :data:`DESCRIPTORS_BELOW` or more."""
+    scores :data:`DESCRIPTORS_BELOW` or more (see :func:`_check_mirrored` for those)."""
     with threadpool_limits(1):
         c = spectral_correspondence(
             reference,
@@ -453,16 +454,124 @@ def _match(
             schedules=schedules,
             d_init=d_init,
         )
-        if landmarks is not None:
+        if landmarks is None:
+            return c, None
+        wks = (wave_kernel_signature(reference), wave_kernel_signature(pose))
+        c = _scored(c, reference, pose, ref_mesh, pose_mesh, landmarks, wks)
+        if not descriptors or c.confidence >= DESCRIPTORS_BELOW:
+            return c, None
+        return _against_descriptor_map(
+            c, reference, pose, ref_mesh, pose_mesh, schedules, landmarks, wks
+        )
+
+
+def _against_descriptor_map(
+    c: Correspondence,
+    reference: Spectrum,
+    pose: Spectrum,
+    ref_mesh: Mesh,
+    pose_mesh: Mesh,
+    schedules: tuple,
+    landmarks: GeodesicLandmarks,
+    wks: tuple[np.ndarray, np.ndarray] | None = None,
+) -> tuple[Correspondence, Correspondence]:
+    """The preferred of a scored map and the descriptor-initialised map, and the other one."""
+    with threadpool_limits(1):
+        if wks is None:
             wks = (wave_kernel_signature(reference), wave_kernel_signature(pose))
-            c = _scored(c, reference, pose, ref_mesh, pose_mesh, landmarks, wks)
-            if descriptors and c.confidence < DESCRIPTORS_BELOW:
-                d = descriptor_correspondence(
-                    reference, pose, reference_mesh=ref_mesh, pose_mesh=pose_mesh,
-                    schedules=schedules,
-                )  # fmt: skip
-                c = _preferred(c, _scored(d, reference, pose, ref_mesh, pose_mesh, landmarks, wks))
-    return c
+        d = descriptor_correspondence(
+            reference, pose, reference_mesh=ref_mesh, pose_mesh=pose_mesh, schedules=schedules
+        )
+        d = _scored(d, reference, pose, ref_mesh, pose_mesh, landmarks, wks)
+    chosen = _preferred(c, d)
+    return chosen, (d if chosen is c else c)
+
+
+def _check_mirrored(
+    matched: list[Correspondence],
+    rivals: list[Correspondence | None],
+    others: list[int],
+    kin: list[bool],
+    spectra: list[Spectrum],
+    poses: list[Mesh],
+    reference: int,
+    schedules: tuple,
+    landmarks: GeodesicLandmarks,
+    found: tuple[np.ndarray | None, list[np.ndarray], np.ndarray | None],
+    runner: _Runner,
+) -> tuple[list[Correspondence], list[Correspondence | None]]:
+    """The descriptor map also for the poses (``kin``: of the reference's model) whose first
+    map is a mirror image (:func:`~spectralpose.correspondence.map_orientation` below
+    :data:`MIRRORED_BELOW`) that the reference's left/right symmetry cannot vouch for: none was
+    found, or the reference has other near-symmetries too (``found``,
+    :func:`~spectralpose.correspondence.near_symmetries`).
+
+    A mirrored map is used through the reference's left/right symmetry. On a figure nearly the
+    same front and back it may instead be the front/back mirror, as isometric and as
+    confident (measured on the random-pose humanoid stand-in, the reference asymmetric in
+    space and no left/right symmetry found: pose 3 matched on 0.30 at confidence 0.98, its
+    descriptor map on 0.91 at 0.999); the descriptor map, direct by construction (its
+    orientation term), is the independent check. Where the symmetry is known and the only one
+    (the Sumner horse: half its first maps are mirrored) nothing is run.
+    """
+    lr, symmetries, _ = found
+    if lr is not None and not symmetries:
+        return matched, rivals
+    todo = [
+        j
+        for j, c in enumerate(matched)
+        if kin[j]
+        and rivals[j] is None
+        and map_orientation(poses[reference], poses[others[j]], c.match) < MIRRORED_BELOW
+    ]
+    if not todo:
+        return matched, rivals
+    log.info("checking %d mirrored maps against their descriptor maps", len(todo))
+    tasks = [
+        (matched[j], spectra[reference], spectra[others[j]], poses[reference], poses[others[j]])
+        + (schedules, landmarks)
+        for j in todo
+    ]
+    matched, rivals = list(matched), list(rivals)
+    for j, (c, r) in zip(todo, runner.map(_against_descriptor_map, tasks), strict=True):
+        matched[j], rivals[j] = c, r
+    return matched, rivals
+
+
+def _cap_contradicted(
+    matched: list[Correspondence],
+    rivals: list[Correspondence | None],
+    others: list[int],
+    poses: list[Mesh],
+    lr: np.ndarray | None,
+) -> list[Correspondence]:
+    """A map chosen by its confidence over a rival whose descriptor error is lower (by
+    :data:`DESCRIPTOR_MARGIN`) gets its confidence capped at ``1 − D/2``, ``D`` the fraction of
+    vertices the two maps send apart (:func:`_disagreement`): the two criteria contradict
+    each other, so one of the maps is wrong on at least ``D/2`` and nothing says which (the
+    near-symmetries' rule, :func:`_refine_through_symmetries`, for a rival the confidence
+    cannot rank). Applied to the first maps (a capped map is then repaired like any weak one)
+    and again after the repairs, against the same rivals (a wider retry of the primate's pose
+    3 found another front-to-back map as confident, which replaced the capped one).
+
+    Measured (sign search against descriptor map, 57 poses of 13 development families and
+    stand-ins): the random-pose primate stand-in's pose 3, matched front to back on 0.32 at
+    confidence 0.975 (descriptor error 0.110) against a descriptor map on 0.84 at 0.763
+    (0.080), disagreeing on 0.66: capped to 0.67 and flagged; its pose 4, right (0.93 at
+    0.999) against a worse descriptor map (0.78 at 0.88) disagreeing on 0.24: capped to 0.88,
+    not flagged; no map of the other families is capped below 0.85.
+    """
+    out = list(matched)
+    for j, (c, r) in enumerate(zip(matched, rivals, strict=True)):
+        if r is None or c.confidence - r.confidence < AMBIGUITY_MARGIN:
+            continue
+        if not r.descriptor_error < (1.0 - DESCRIPTOR_MARGIN) * c.descriptor_error:
+            continue
+        cap = 1.0 - _disagreement(poses[others[j]], c.match, r.match, lr) / 2
+        if cap < c.confidence:
+            log.info("pose %d: its map and the rival contradict on %.2f", others[j], 2 * (1 - cap))
+            out[j] = replace(c, confidence=cap)
+    return out
 
 
 #: The descriptor map is computed for a pose whose sign-search map scores below this (a cost
@@ -641,7 +750,7 @@ def _retry_failed_maps(
             owner.append(j)
     log.info("retrying %d maps with %d wider searches", len(bad), len(tasks))
     out = list(matched)
-    for j, c in zip(owner, runner.map(_match, tasks), strict=True):
+    for j, (c, _) in zip(owner, runner.map(_match, tasks), strict=True):
         if symmetric:
             # the lowest distortion: measured on CraGL's cube (symmetric reference, every pose
             # retried) the highest confidence instead took its curvature-range AUC 0.79 -> 0.72
@@ -1062,7 +1171,27 @@ def analyze_poses(
         timings["spectra_curvature"] = time.perf_counter() - t0
         t1 = time.perf_counter()
         submit_ready_matches()
-        matched = [match_futures[p].result() for p in others]
+        first = [match_futures[p].result() for p in others]
+        matched = [c for c, _ in first]
+        rivals: list[Correspondence | None] = [r for _, r in first]
+        found: tuple[np.ndarray | None, list[np.ndarray], np.ndarray | None] = (
+            symmetry_future[0].result() if symmetry_future else (None, [], None)
+        )
+        if descriptors and not _has_degenerate_pair(heads[reference], RETRY_D_INIT):
+            matched, rivals = _check_mirrored(
+                matched,
+                rivals,
+                others,
+                [same_model[p] for p in others],
+                heads,
+                poses,
+                reference,
+                schedules,
+                landmarks,
+                found,
+                runner,
+            )
+        matched = _cap_contradicted(matched, rivals, others, poses, found[0])
         matched = _retry_failed_maps(
             matched,
             others,
@@ -1086,9 +1215,6 @@ def analyze_poses(
             landmarks,
             runner,
         )
-        found: tuple[np.ndarray | None, list[np.ndarray], np.ndarray | None] = (
-            symmetry_future[0].result() if symmetry_future else (None, [], None)
-        )
         kin = {p: c for p, c in repaired.items() if same_model[p]}
         kin, caps = _refine_through_symmetries(
             kin,
@@ -1101,7 +1227,8 @@ def analyze_poses(
             runner,
         )
         repaired.update(kin)
-        matched = [repaired[p] for p in others]
+        # the repairs may have replaced a capped map by another as contradicted: cap it again
+        matched = _cap_contradicted([repaired[p] for p in others], rivals, others, poses, found[0])
     ref_spec = spectra[reference]
     norm = shape_dna_distance(dnas[reference], np.zeros_like(dnas[reference]))
     dna_dist = pairwise[reference] / norm
