@@ -224,6 +224,76 @@ def test_disagreement_counts_a_mirror_image_as_agreeing(quadruped_pair):
     assert 0.5 * leg.size / x.shape[0] < d <= leg.size / x.shape[0]
 
 
+def test_a_choice_the_descriptors_contradict_is_capped(quadruped_pair):
+    """A map chosen by its confidence over a rival that carries the descriptors better is
+    capped at 1 - D/2 (D: where the two disagree); a rival that does not carry them better,
+    one the confidence cannot rank, or the chosen map's own mirror image leave it alone."""
+    from dataclasses import replace
+
+    from spectralpose.pose.analysis import (
+        AMBIGUITY_MARGIN,
+        DESCRIPTOR_MARGIN,
+        _cap_contradicted,
+        _disagreement,
+    )
+    from spectralpose.pose.correspondence import Correspondence
+
+    meshes, _, truth = quadruped_pair
+    x = meshes[0].vertices
+    lr = nearest_neighbors(x * [1.0, -1.0, 1.0], x)[0]
+    leg = np.flatnonzero((x[:, 2] < 0.5) & (x[:, 0] > 0) & (x[:, 1] > 0))
+    wrong = truth.copy()
+    wrong[leg] = truth[np.random.default_rng(1).permutation(leg)]
+    base = Correspondence(wrong, np.eye(2), np.ones(1), 0.0, confidence=0.99, descriptor_error=0.2)
+    rival = replace(
+        base, match=truth, confidence=0.99 - 1.5 * AMBIGUITY_MARGIN, descriptor_error=0.1
+    )
+    poses = [meshes[0], meshes[1]]
+    d = _disagreement(meshes[1], wrong, truth, lr)
+    assert d > 0.5 * leg.size / x.shape[0]
+    (capped,) = _cap_contradicted([base], [rival], [1], poses, lr)
+    assert capped.confidence == pytest.approx(1.0 - d / 2) and capped.confidence < 0.99
+    assert np.array_equal(capped.match, wrong)  # the choice stays, only its confidence falls
+    unsure = [
+        replace(rival, descriptor_error=0.2 * (1 - DESCRIPTOR_MARGIN / 2)),  # not better enough
+        replace(rival, confidence=0.99 - AMBIGUITY_MARGIN / 2),  # within the confidence's error
+        replace(rival, match=wrong[lr]),  # the chosen map's mirror image: no disagreement
+    ]
+    for r in unsure:
+        assert _cap_contradicted([base], [r], [1], poses, lr)[0].confidence == 0.99
+    assert _cap_contradicted([base], [None], [1], poses, lr)[0] is base
+
+
+def test_a_mirrored_map_without_a_symmetry_to_vouch_for_it_meets_the_descriptor_map(
+    quadruped_pair,
+):
+    """A first map that is a mirror image gets the descriptor map as a rival when the
+    reference's left/right symmetry is unknown (it could be any orientation-reversing map);
+    when the symmetry is known and the only one, nothing runs."""
+    from spectralpose.pose.analysis import _check_mirrored, _Runner
+    from spectralpose.pose.correspondence import Correspondence, geodesic_landmarks, map_confidence
+
+    meshes, spectra, truth = quadruped_pair
+    x = meshes[0].vertices
+    lr = nearest_neighbors(x * [1.0, -1.0, 1.0], x)[0]
+    lm = geodesic_landmarks(meshes[0])
+    mirrored = Correspondence(
+        truth[lr],
+        np.eye(2),
+        np.ones(1),
+        0.0,
+        confidence=map_confidence(meshes[0], meshes[1], truth[lr], lm),
+        descriptor_error=1.0,  # as bad as can be: the descriptor map must win
+    )
+    args = ([1], [True], spectra, meshes, 0, ((40, 2),), lm)
+    with _Runner(1, 1) as runner:
+        kept, rivals = _check_mirrored([mirrored], [None], *args, (lr, [], None), runner)
+        assert kept[0] is mirrored and rivals[0] is None
+        kept, rivals = _check_mirrored([mirrored], [None], *args, (None, [], None), runner)
+    assert rivals[0] is mirrored and kept[0] is not mirrored
+    assert _within(meshes, kept[0].match, truth) > 0.9  # the direct map, right
+
+
 def test_several_starts_keep_the_most_confident_map(quadruped_pair):
     """With starts, each of the best sign patterns is refined and the most confident map (ties
     within START_TIE broken by distortion) is returned: never less confident than one start."""

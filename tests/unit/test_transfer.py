@@ -132,6 +132,19 @@ def test_proportions_scale_bones_and_keep_the_rotations(kind):
     assert a.mesh.n_vertices != b.mesh.n_vertices  # its own triangulation
 
 
+def test_arms_lengthen_the_arms_only():
+    """``arms`` (a great ape's build) scales the humanoid's arms on top of ``limbs``."""
+    prop = FigureProportions(arms=1.45, limbs=1.1)
+    assert prop.length_of("elbow_l") == pytest.approx(1.45 * 1.1)
+    assert prop.length_of("knee_r") == pytest.approx(1.1)
+    a = articulated_figure(kind="humanoid", seed=None, resolution=30)
+    b = articulated_figure(kind="humanoid", seed=None, resolution=30, proportions=prop)
+    length_a = np.linalg.norm(np.asarray(a.bone_tails) - a.joint_positions, axis=1)
+    length_b = np.linalg.norm(np.asarray(b.bone_tails) - b.joint_positions, axis=1)
+    factors = np.array([prop.length_of(n) for n in a.joint_names])
+    np.testing.assert_allclose(length_b / length_a, factors, rtol=1e-12)
+
+
 @pytest.mark.parametrize(
     ("value", "match"),
     [(0.3, r"proportions.limbs: expected a factor in \[0.5, 2\]"), ("x", "expected a number")],
