@@ -277,15 +277,18 @@ def test_rigid_fit_residuals_closed_form_matches_explicit_kabsch():
 def test_joints_from_the_analysis_of_procedural_poses(figures, analysis):
     """The whole chain on unregistered procedural poses: every articulation joint lies next to a
     true bending joint (within two joint radii), with either signal. Measured on these 3
-    quadruped poses: the skeleton's bending (the default) 8 articulation joints, all next to a
-    true one, 9 of the 12 true joints found; the surface signal (the curvature range carried to
-    the skeleton) 7, all next to a true one, 8 of 12."""
+    quadruped poses: the skeleton's bending (the default) 6 articulation joints, all next to a
+    true one, 8 of the 12 true joints found; the surface signal (the curvature range carried to
+    the skeleton) 5, all next to a true one, 8 of 12. (Before the maps' full-resolution polish,
+    8 and 7 joints: the old maps' errors on the lower legs, 0.015·√area, bent the skeleton by
+    32° at the front left elbow and the hind left knee, where the true correspondence bends it
+    by 14° and 8°, as the polished maps do, under the 15° a joint needs.)"""
     from spectralpose import detect_joints, extract_skeleton
 
     fig = figures[0]
     skel = extract_skeleton(analysis.reference)
     bending = fig.joint_parent >= 0
-    for signal, n_art, recall in (("bending", 7, 0.7), ("surface", 5, 0.6)):
+    for signal, n_art, recall in (("bending", 6, 0.65), ("surface", 5, 0.6)):
         joints = detect_joints(skel, analysis, signal=None if signal == "bending" else signal)
         assert joints.method == "articulation" and joints.signal == signal
         d = np.linalg.norm(joints.positions[:, None] - fig.joint_positions[bending][None], axis=2)

@@ -294,6 +294,36 @@ def test_a_mirrored_map_without_a_symmetry_to_vouch_for_it_meets_the_descriptor_
     assert _within(meshes, kept[0].match, truth) > 0.9  # the direct map, right
 
 
+def test_the_polish_grows_the_basis_on_every_vertex(quadruped_pair):
+    """From the refinement's map (60 functions; mean error 0.0107·√area) the polish to 120
+    moves it closer to the truth (mean error down, matched fraction not down); a basis it
+    cannot grow returns the map as is; a malformed map is refused."""
+    from spectralpose import laplace_spectrum
+    from spectralpose.pose.correspondence import polish_correspondence, spectral_correspondence
+
+    meshes, _, truth = quadruped_pair
+    spectra = [laplace_spectrum(m, 121) for m in meshes]
+    start = spectral_correspondence(*spectra, reference_mesh=meshes[0], pose_mesh=meshes[1]).match
+    polished = polish_correspondence(*spectra, start, pose_mesh=meshes[1])
+    y, x = meshes[1].vertices, meshes[0].vertices
+    lr = nearest_neighbors(x * [1.0, -1.0, 1.0], x)[0]
+
+    def errors(m):  # to the true vertex or its mirror, as the accuracy figures count
+        d = np.minimum(
+            np.linalg.norm(y[m] - y[truth], axis=1), np.linalg.norm(y[m] - y[truth[lr]], axis=1)
+        )
+        return d / np.sqrt(meshes[1].area)
+
+    assert errors(polished).mean() < 0.95 * errors(start).mean()  # measured 0.91
+    assert np.mean(errors(polished) < 0.05) >= np.mean(errors(start) < 0.05)
+    assert polished.dtype == np.int64 and polished.shape == start.shape
+    same = polish_correspondence(*spectra, start, k=60)
+    assert np.array_equal(same, start)
+    for bad in (start[:-1], start + meshes[1].n_vertices):
+        with pytest.raises(ValueError, match=r"match: expected"):
+            polish_correspondence(*spectra, bad)
+
+
 def test_several_starts_keep_the_most_confident_map(quadruped_pair):
     """With starts, each of the best sign patterns is refined and the most confident map (ties
     within START_TIE broken by distortion) is returned: never less confident than one start."""

@@ -26,6 +26,8 @@ from ..spectral.parallel import available_cores, set_thread_budget
 from ..spectral.spectrum import LaplaceOperator, Spectrum
 from .correspondence import (
     DEFAULT_SCHEDULES,
+    POLISH_K,
+    START_TIE,
     Correspondence,
     GeodesicLandmarks,
     _scored_symmetry,
@@ -33,7 +35,9 @@ from .correspondence import (
     descriptor_error,
     geodesic_landmarks,
     map_confidence,
+    map_distortion,
     map_orientation,
+    polish_correspondence,
     refine_correspondence,
     spectral_correspondence,
     wave_kernel_signature,
@@ -649,8 +653,6 @@ def _routed_match(
         c = spectral_correspondence(
             via, pose, reference_mesh=via_mesh, pose_mesh=pose_mesh, schedules=schedules
         )
-        from .correspondence import map_distortion
-
         match = c.match[first]
         return replace(
             c,
@@ -803,6 +805,43 @@ def _repair_through_poses(
             if c.confidence > out[p].confidence + ROUTE_MARGIN:
                 out[p] = c
     return out
+
+
+def _for_polish(spectrum: Spectrum) -> Spectrum:
+    """The eigenpairs :func:`_polished` reads."""
+    return spectrum.truncated(min(spectrum.k, POLISH_K))
+
+
+def _polished(
+    reference: Spectrum,
+    pose: Spectrum,
+    ref_mesh: Mesh,
+    pose_mesh: Mesh,
+    c: Correspondence,
+    landmarks: GeodesicLandmarks,
+    k_start: int,
+) -> Correspondence:
+    """A pose's final map after :func:`~spectralpose.correspondence.polish_correspondence`,
+    kept unless its :func:`~spectralpose.correspondence.map_confidence` falls by more than
+    :data:`~spectralpose.correspondence.START_TIE`. Its confidence is the polished map's,
+    but never above a cap the map carried (a rival's: the polish does not settle which of two
+    maps is right)."""
+    with threadpool_limits(1):
+        m = polish_correspondence(reference, pose, c.match, pose_mesh=pose_mesh, k_start=k_start)
+        if np.array_equal(m, c.match):
+            return c
+        before = map_confidence(ref_mesh, pose_mesh, c.match, landmarks)
+        after = map_confidence(ref_mesh, pose_mesh, m, landmarks)
+    if after < before - START_TIE:
+        return c
+    cap = c.confidence if c.confidence < before - 1e-9 else 1.0
+    return replace(
+        c,
+        match=m,
+        distortion=map_distortion(ref_mesh, pose_mesh, m),
+        confidence=min(after, cap),
+        descriptor_error=float("nan"),
+    )
 
 
 def _pool_worker_init(workers: int) -> None:
@@ -1101,6 +1140,7 @@ def analyze_poses(
             f"schedules/k_smooth: {k} eigenpairs need more vertices than the smallest pose has "
             f"({small}); lower them"
         )
+    k = max(k, min(POLISH_K, small - 1))  # the polish's basis, where the poses allow it
     others = [p for p in range(n_poses) if p != reference]
     with _Runner(jobs, n_poses) as runner:
         # the reference's spectrum first: every match needs it
@@ -1229,6 +1269,13 @@ def analyze_poses(
         repaired.update(kin)
         # the repairs may have replaced a capped map by another as contradicted: cap it again
         matched = _cap_contradicted([repaired[p] for p in others], rivals, others, poses, found[0])
+        k_start = max(k for k, _ in schedules)
+        polish = [
+            (_for_polish(spectra[reference]), _for_polish(spectra[p]), poses[reference], poses[p])
+            + (c, landmarks, k_start)
+            for p, c in zip(others, matched, strict=True)
+        ]
+        matched = runner.map(_polished, polish)
     ref_spec = spectra[reference]
     norm = shape_dna_distance(dnas[reference], np.zeros_like(dnas[reference]))
     dna_dist = pairwise[reference] / norm

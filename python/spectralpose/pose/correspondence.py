@@ -857,6 +857,67 @@ def refine_correspondence(
     )  # fmt: skip
 
 
+#: Eigenfunctions the full-resolution polish (:func:`polish_correspondence`) grows a map's
+#: functional map to, in :data:`POLISH_STEPS` steps from the refinement's last basis size
+#: (capped at the spectra's eigenpairs). The refinement's schedules end at 60 because on
+#: its 5,000 samples higher eigenfunctions alias (measured there: TOSCA cat pose 1 0.905 →
+#: 0.856 matched at 80); on every vertex they do not. Measured from the pose analysis' maps
+#: (60 → 120 in 6 steps, the exact search): TOSCA cat poses 1–3 0.905 / 0.887 / 0.899 →
+#: 0.950 / 0.944 / 0.942 matched, Sumner cat mean 0.960 → 0.971 (every pose up); held at 60
+#: for 10 steps instead, 0.903 / 0.899 / 0.926: the basis size does it, not the iterations.
+POLISH_K = 120
+
+#: Steps of :func:`polish_correspondence` (one point-map update each).
+POLISH_STEPS = 6
+
+
+def polish_correspondence(
+    reference: Spectrum,
+    pose: Spectrum,
+    match: np.ndarray,
+    *,
+    pose_mesh: Mesh | None = None,
+    k_start: int = DEFAULT_SCHEDULES[0][0],
+    k: int = POLISH_K,
+    steps: int = POLISH_STEPS,
+    n_samples: int = 5000,
+) -> np.ndarray:
+    """ZoomOut on every vertex from a point map, the basis growing from ``k_start`` to ``k``.
+
+    Each step fits the functional map to the current map on all reference vertices (the
+    projection in the unit-area bases) and moves every vertex to its nearest pose vertex in
+    the aligned embedding; the basis grows evenly over the ``steps``. On a pose of at least
+    :data:`TWO_LEVEL_FROM` × ``n_samples`` vertices (with ``pose_mesh``) the search runs in two
+    levels (:func:`two_level_nearest`, the previous map as the guess); otherwise exactly.
+    ``k`` is capped at the spectra's eigenpairs; ``k <= k_start`` returns ``match`` as is.
+    Returns the (n_ref,) int64 map.
+    """
+    m = np.asarray(match, dtype=np.int64)
+    if m.shape != (reference.n_vertices,) or m.min() < 0 or m.max() >= pose.n_vertices:
+        raise ValueError(
+            f"match: expected {reference.n_vertices} pose vertex indices in "
+            f"[0, {pose.n_vertices}) (got shape {m.shape}); pass a reference -> pose point map"
+        )
+    k = min(int(k), reference.k, pose.k)
+    k0 = int(k_start)
+    if k <= k0 or steps < 1:
+        return m
+    a = unit_area_basis(reference, k)
+    b = unit_area_basis(pose, k)
+    w = reference.mass / reference.area
+    if pose_mesh is not None and pose.n_vertices >= TWO_LEVEL_FROM * n_samples:
+        coarse = _sample(pose, n_samples, 4)
+        local = _local_candidates(pose_mesh.vertices)
+    else:
+        coarse, local = np.arange(pose.n_vertices), np.empty((0, 0), dtype=np.int64)
+    for step in range(1, int(steps) + 1):
+        kk = round(k0 + (k - k0) * step / steps)
+        ak, bk = a[:, :kk], b[:, :kk]
+        c = ak.T @ (w[:, None] * bk[m])
+        m = two_level_nearest(ak, bk @ c.T, coarse, local, m)
+    return m
+
+
 #: Self-maps of the reference tried by :func:`near_symmetries` (the best sign patterns of its
 #: self-correspondence). Measured on the procedural humanoid (feet and nose forward, 4k
 #: vertices): the left/right mirror, the front/back near-mirror and their composition came
