@@ -501,7 +501,12 @@ def _surface_of(rig: Rig, target: object) -> Surface | None:
 
 def _match_mesh(rig: Rig, mesh: Mesh) -> np.ndarray:
     from ..pose import analysis as an
-    from ..pose.correspondence import intrinsic_symmetry, map_orientation
+    from ..pose.correspondence import (
+        POLISH_K,
+        intrinsic_symmetry,
+        map_orientation,
+        polish_correspondence,
+    )
     from ..spectral.dna import shape_dna, shape_dna_distance
     from ..spectral.spectrum import LaplaceOperator
 
@@ -518,6 +523,7 @@ def _match_mesh(rig: Rig, mesh: Mesh) -> np.ndarray:
     k = max(max(kk for kk, _ in schedules), 11)
     if k >= pose.n_vertices:
         raise RigError(f"target: {pose.n_vertices} vertices are too few for {k} eigenpairs")
+    k = max(k, min(POLISH_K, pose.n_vertices - 1, ref_mesh.n_vertices - 1))  # as the analysis
     with threadpool_limits(1):
         ref_spec = _reference_spectrum(rig, k)
         spec = LaplaceOperator(pose).spectrum(k, tol=an.SPECTRUM_TOL, threads=an.SPECTRUM_THREADS)
@@ -532,7 +538,7 @@ def _match_mesh(rig: Rig, mesh: Mesh) -> np.ndarray:
         )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        corr = an._match(
+        corr, _ = an._match(
             an._for_matching(ref_spec, schedules),
             an._for_matching(spec, schedules),
             ref_mesh,
@@ -555,7 +561,7 @@ def _match_mesh(rig: Rig, mesh: Mesh) -> np.ndarray:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             for angles in grids:
-                c = an._match(
+                c, _ = an._match(
                     ref_head,
                     pose_head,
                     ref_mesh,
@@ -567,7 +573,10 @@ def _match_mesh(rig: Rig, mesh: Mesh) -> np.ndarray:
                 )
                 if c.distortion < corr.distortion:
                     corr = c
-    match = corr.match
+    with threadpool_limits(1):  # the analysis' last step on its maps
+        match = polish_correspondence(
+            ref_spec, spec, corr.match, pose_mesh=pose, k_start=max(kk for kk, _ in schedules)
+        )
     if map_orientation(ref_mesh, pose, match) < an.MIRRORED_BELOW:
         with threadpool_limits(1):
             sym = intrinsic_symmetry(ref_spec, ref_mesh)
