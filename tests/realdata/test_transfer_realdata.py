@@ -148,7 +148,10 @@ def test_the_horse_onto_its_own_mesh_rigged_from_one_mesh_lands_on_its_poses():
 # With a similarity for the trunk and the limb pivots placed along the target's one-mesh chords
 # from its branch points: 0.0186 / 0.29 and 0.0174 / 0.31; with the true joint positions in
 # place of the carried ones: 0.0089 / 0.14 and 0.0107 / 0.17. Bounds: measured + 10%.
-STRETCHED = {(1.0, 1.25, 1.0): (0.0125, 0.2), (1.2, 0.85, 0.9): (0.0141, 0.23)}
+# Session 16 (the analysis' maps polished to 120 eigenfunctions: the horse's rig, the source
+# and the truth's skin, has 32 joints instead of 33 and reconstructs its poses at 0.90% of
+# the diagonal instead of 0.96%): (1, 1.25, 1) 0.0115 / 0.18, (1.2, 0.85, 0.9) 0.0146 / 0.25.
+STRETCHED = {(1.0, 1.25, 1.0): (0.0127, 0.2), (1.2, 0.85, 0.9): (0.0161, 0.275)}
 
 
 def onto_known_truth(truth_rig: Rig, name: str) -> tuple[list, list, sp.SkeletonMatch]:
@@ -199,8 +202,9 @@ def test_the_horse_onto_a_horse_of_other_proportions_lands_on_its_true_poses(str
 # rig. Limbs x1.3: mean 0.0143, every pose 0.11-0.23 of the rest's error; trunk x1.3: 0.0150,
 # 0.16-0.23 (with the body warp's pull towards the similarity at 0.05: 0.0151 / 0.26 and
 # 0.0163 / 0.27; with the true joint positions in place of the carried ones: 0.13 / 0.13 at
-# worst). Bounds: measured + 10%.
-PROPORTIONED = {"limbs": (0.0157, 0.25), "trunk": (0.0165, 0.25)}
+# worst). Bounds: measured + 10%. Session 16 (polished maps, see STRETCHED): limbs 0.0158 /
+# 0.24, trunk 0.0154 / 0.24.
+PROPORTIONED = {"limbs": (0.0174, 0.265), "trunk": (0.0170, 0.265)}
 
 
 def proportioned(rig: Rig, longer: str, factor: float = 1.3) -> Rig:

@@ -862,13 +862,16 @@ def refine_correspondence(
 #: (capped at the spectra's eigenpairs). The refinement's schedules end at 60 because on
 #: its 5,000 samples higher eigenfunctions alias (measured there: TOSCA cat pose 1 0.905 →
 #: 0.856 matched at 80); on every vertex they do not. Measured from the pose analysis' maps
-#: (60 → 120 in 6 steps, the exact search): TOSCA cat poses 1–3 0.905 / 0.887 / 0.899 →
-#: 0.950 / 0.944 / 0.942 matched, Sumner cat mean 0.960 → 0.971 (every pose up); held at 60
-#: for 10 steps instead, 0.903 / 0.899 / 0.926: the basis size does it, not the iterations.
+#: (60 → 120): TOSCA cat poses 1–3 0.905 / 0.887 / 0.899 → 0.949 / 0.942 / 0.941 matched,
+#: Sumner cat mean 0.960 → 0.972 (every pose up), Sumner horse 0.976 → 0.984, TOSCA horse
+#: 0.969 → 0.984, centaur 0.982 → 0.990 (5 poses each); held at 60 for 10 steps instead, TOSCA
+#: cat 0.903 / 0.899 / 0.926: the basis size does it, not the iterations.
 POLISH_K = 120
 
-#: Steps of :func:`polish_correspondence` (one point-map update each).
-POLISH_STEPS = 6
+#: Steps of :func:`polish_correspondence` (one point-map update each). Measured: 6 steps
+#: gave the same figures within 0.001 (TOSCA cat, Sumner cat) for 1.3–1.5× the time; 3 lost
+#: 0.003–0.006.
+POLISH_STEPS = 4
 
 
 def polish_correspondence(
