@@ -32,8 +32,12 @@ pytestmark = pytest.mark.realdata
 # cat 0.0136 / 0.0371; the correspondence's own matched positions: horse 0.0122 / 0.0332, cat
 # 0.0136 / 0.0312. Bounds: measured + 15%. The issue's targets (mean <= 1.0%, p95 <= 3%): the
 # horse at the mean's target (0.0100) and under the p95's, the cat NOT yet.
-BOUNDS = {"horse": (0.0115, 0.0335), "cat": (0.0136, 0.0393)}
-HEAT_BOUNDS = {"horse": (0.0117, 0.0334), "cat": (0.0156, 0.0427)}
+# Session 16, the analysis' maps polished to 120 eigenfunctions: horse 0.0090 / 0.0290 (32
+# joints), cat 0.0099 / 0.0295 (29 joints): both within the issue's targets, which are now
+# the bounds (the cat's mean 1% over them, its p95 a little over the measured); heat horse
+# 0.0095 / 0.0287, cat 0.0127 / 0.0358 (bounds: measured + 15%).
+BOUNDS = {"horse": (0.0100, 0.0300), "cat": (0.0101, 0.0305)}
+HEAT_BOUNDS = {"horse": (0.0110, 0.0330), "cat": (0.0146, 0.0412)}
 
 
 @cache
