@@ -1270,8 +1270,9 @@ def analyze_poses(
         # the repairs may have replaced a capped map by another as contradicted: cap it again
         matched = _cap_contradicted([repaired[p] for p in others], rivals, others, poses, found[0])
         k_start = max(k for k, _ in schedules)
+        ref_polish = _for_polish(spectra[reference])
         polish = [
-            (_for_polish(spectra[reference]), _for_polish(spectra[p]), poses[reference], poses[p])
+            (ref_polish, _for_polish(spectra[p]), poses[reference], poses[p])
             + (c, landmarks, k_start)
             for p, c in zip(others, matched, strict=True)
         ]
